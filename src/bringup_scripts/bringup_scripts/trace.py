@@ -1,0 +1,94 @@
+"""A run's per-sample record and the figures computed from it (numpy only).
+
+Both engines produce a :class:`Trace`: the batch engine directly, the graph engine by reading the
+MCAP bag back (``bag_analysis``). :func:`summarize` is the one place results are computed.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: Per-sample fields: name -> width (None: scalar).
+FIELDS = {
+    't': None, 'lam': None, 'lambda_dot': None, 'f_sm': None, 'u': None, 'f_dir': None,
+    'abs_det': None, 'q': 'n', 'q_dot_d': 'n', 'q_dot_ds': 'n', 'p': 6, 'p_ref': 6, 'error': 6,
+}
+
+
+@dataclass
+class Trace:
+    """Samples k = 0..N-1 of one run; ``end_time`` is when lambda reached its end (or the run stopped)."""
+
+    n_joints: int
+    columns: dict = field(default_factory=dict)
+    end_time: float = float('nan')
+    finished: bool = False
+
+    @classmethod
+    def empty(cls, n_joints):
+        return cls(n_joints, {name: [] for name in FIELDS})
+
+    def append(self, t, q, step, f_sm, u):
+        """Record one controller sample (a ``ControlStep``) with the supervisor state it used."""
+        c = self.columns
+        c['t'].append(t)
+        c['lam'].append(step.lam)
+        c['lambda_dot'].append(step.lambda_dot)
+        c['f_sm'].append(f_sm)
+        c['u'].append(u)
+        c['f_dir'].append(step.f_dir)
+        c['abs_det'].append(step.abs_det)
+        c['q'].append(np.array(q, dtype=float))
+        c['q_dot_d'].append(step.q_dot_d)
+        c['q_dot_ds'].append(step.q_dot_ds)
+        c['p'].append(step.p)
+        c['p_ref'].append(step.p_ref)
+        c['error'].append(step.error)
+
+    def finish(self, end_time, finished):
+        """Freeze the lists into arrays."""
+        self.columns = {name: np.array(values, dtype=float) for name, values in self.columns.items()}
+        self.end_time = float(end_time)
+        self.finished = bool(finished)
+        return self
+
+    def __getitem__(self, name):
+        return self.columns[name]
+
+    def __len__(self):
+        return len(self.columns['t'])
+
+    def save_npz(self, path):
+        np.savez_compressed(path, end_time=self.end_time, finished=self.finished,
+                            n_joints=self.n_joints, **self.columns)
+
+    @classmethod
+    def load_npz(cls, path):
+        data = np.load(path)
+        columns = {name: data[name] for name in FIELDS}
+        return cls(int(data['n_joints']), columns, float(data['end_time']), bool(data['finished']))
+
+
+def rms(values, axis=0):
+    return np.sqrt(np.mean(np.square(values), axis=axis))
+
+
+def summarize(trace, config):
+    """The results.json object of one run (schema in the README)."""
+    lambda_dot = trace['lambda_dot']
+    moving = np.flatnonzero(lambda_dot > 0.0)
+    error = trace['error']
+    rms_e = rms(error)
+    return {
+        'scenario': config.scenario,
+        'case': config.case,
+        'label': f'case {config.case}',
+        'completion_time_s': trace.end_time if trace.finished else None,
+        't_move_s': float(trace['t'][moving[0]]) if moving.size else None,
+        'rms': {**{f'e{i + 1}': float(rms_e[i]) for i in range(6)},
+                'norm': float(rms(np.linalg.norm(error, axis=1)))},
+        'max_abs_qdot_ds': np.max(np.abs(trace['q_dot_ds']), axis=0).tolist(),
+        'final_error_norm': float(np.linalg.norm(error[-1])),
+        'samples': len(trace),
+        'sample_time_s': config.sample_time,
+    }

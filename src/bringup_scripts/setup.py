@@ -1,0 +1,27 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'bringup_scripts'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='sm-speed-supervisor developers',
+    maintainer_email='dev@sm-speed-supervisor.invalid',
+    description='Bringup, MCAP recording, analysis and the paper's experiments for sm-speed-supervisor.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'sm_paper = bringup_scripts.paper:main',
+        ],
+    },
+)

@@ -1,0 +1,246 @@
+"""PUMA-560 kinematics in the paper's base frame (numpy only, no ROS).
+
+The link parameters are the standard-DH ones of roboticstoolbox-python's ``Puma560`` (identical
+to the MATLAB Robotics Toolbox 7.1 used by the paper). The paper puts the base frame at shoulder
+height, so :data:`BASE_Z` shifts the toolbox's base down by ``d1`` = 0.67183 m.
+
+Workspace pose ``p = [x y z alpha beta gamma]`` (m, rad) with roll-pitch-yaw orientation
+``R = Rz(alpha) @ Ry(beta) @ Rx(gamma)`` as in the MATLAB toolbox 7.1.
+
+The toolbox's ``jacob0`` costs ~340 us per call here; these hand-written functions cost a few tens
+of microseconds and are cross-checked against the toolbox to 1e-9 in ``test/test_kinematics.py``.
+"""
+
+import math
+
+import numpy as np
+
+N_JOINTS = 6
+#: Standard DH parameters, one row per joint: d (m), a (m), alpha (rad).
+DH = np.array([
+    [0.67183, 0.0, math.pi / 2],
+    [0.0, 0.4318, 0.0],
+    [0.15005, 0.0203, -math.pi / 2],
+    [0.4318, 0.0, math.pi / 2],
+    [0.0, 0.0, -math.pi / 2],
+    [0.0, 0.0, 0.0],
+])
+#: Base frame height offset (m): the paper's base frame is at the shoulder, d1 above the toolbox's.
+BASE_Z = -DH[0, 0]
+JOINT_NAMES = tuple(f'joint_{i + 1}' for i in range(N_JOINTS))
+
+_DH_ROWS = [(float(d), float(a), math.cos(al), math.sin(al)) for d, a, al in DH]
+# cos(beta) below this counts as the roll-pitch-yaw gimbal lock (beta = +-pi/2).
+_GIMBAL_COS = 1e-9
+
+
+def _link_frames(q):
+    """Frames 0..6 of the chain in the paper's base frame: list of 4x4 arrays."""
+    frame = np.eye(4)
+    frame[2, 3] = BASE_Z
+    frames = [frame]
+    for qi, (d, a, ca, sa) in zip(q, _DH_ROWS):
+        ct, st = math.cos(qi), math.sin(qi)
+        link = np.array([
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ])
+        frame = frame @ link
+        frames.append(frame)
+    return frames
+
+
+def fkine(q):
+    """End-effector frame.
+
+    :param q: joint angles, shape (6,), rad
+    :returns: homogeneous transform, shape (4, 4), in the paper's base frame (m)
+    """
+    return _link_frames(q)[-1]
+
+
+def jacob_geo(q):
+    """Geometric Jacobian in the base frame: ``[v; omega] = J_geo @ q_dot``.
+
+    :param q: joint angles, shape (6,), rad
+    :returns: shape (6, 6); rows 0-2 linear velocity of the end-effector origin (m/s per rad/s),
+        rows 3-5 angular velocity (rad/s per rad/s)
+    """
+    frames = _link_frames(q)
+    p_end = frames[-1][:3, 3]
+    jac = np.empty((6, N_JOINTS))
+    for i in range(N_JOINTS):
+        z = frames[i][:3, 2]
+        jac[:3, i] = np.cross(z, p_end - frames[i][:3, 3])
+        jac[3:, i] = z
+    return jac
+
+
+def fkine_and_jacob_geo(q):
+    """Both at the price of one chain evaluation: (4x4 transform, 6x6 geometric Jacobian)."""
+    frames = _link_frames(q)
+    p_end = frames[-1][:3, 3]
+    origins = np.array([f[:3, 3] for f in frames[:-1]])
+    axes = np.array([f[:3, 2] for f in frames[:-1]])
+    jac = np.empty((6, N_JOINTS))
+    jac[:3] = np.cross(axes, p_end - origins).T
+    jac[3:] = axes.T
+    return frames[-1], jac
+
+
+def _wrap(angle):
+    """Wrap to (-pi, pi]."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
+def wrap_angles(angles):
+    """Wrap an array of angles to (-pi, pi]."""
+    angles = np.asarray(angles, dtype=float)
+    return np.pi - np.mod(np.pi - angles, 2.0 * np.pi)
+
+
+def rpy_to_matrix(rpy):
+    """Rotation matrix ``Rz(alpha) @ Ry(beta) @ Rx(gamma)`` for ``rpy = [alpha, beta, gamma]`` (rad)."""
+    a, b, g = rpy
+    ca, sa, cb, sb, cg, sg = (math.cos(a), math.sin(a), math.cos(b), math.sin(b),
+                              math.cos(g), math.sin(g))
+    return np.array([
+        [ca * cb, ca * sb * sg - sa * cg, ca * sb * cg + sa * sg],
+        [sa * cb, sa * sb * sg + ca * cg, sa * sb * cg - ca * sg],
+        [-sb, cb * sg, cb * cg],
+    ])
+
+
+def matrix_to_rpy(rot, hint=None):
+    """Roll-pitch-yaw angles of a rotation matrix, on the branch closest to ``hint``.
+
+    Every rotation has two triples, ``[a, b, g]`` and ``[a + pi, pi - b, g + pi]``; a stock
+    conversion always returns ``|b| <= pi/2`` and so jumps between them near ``b = pi``. This
+    returns the one (each angle shifted by multiples of 2 pi) closest to ``hint``, so a sampled
+    trajectory stays continuous. At the gimbal lock (``cos b = 0``) only ``g - a`` (or ``g + a``)
+    is defined; ``a`` is then taken from ``hint``.
+
+    :param rot: rotation matrix, shape (3, 3)
+    :param hint: previous angles, shape (3,), rad; None for the stock branch
+    :returns: ``[alpha, beta, gamma]``, shape (3,), rad
+    """
+    cos_b = math.hypot(rot[0, 0], rot[1, 0])
+    beta = math.atan2(-rot[2, 0], cos_b)
+    if cos_b > _GIMBAL_COS:
+        alpha = math.atan2(rot[1, 0], rot[0, 0])
+        gamma = math.atan2(rot[2, 1], rot[2, 2])
+        candidates = [(alpha, beta, gamma), (alpha + math.pi, math.pi - beta, gamma + math.pi)]
+    else:
+        alpha = 0.0 if hint is None else float(hint[0])
+        if beta > 0.0:  # beta = +pi/2: R depends on gamma - alpha only
+            gamma = alpha + math.atan2(rot[0, 1], rot[1, 1])
+        else:  # beta = -pi/2: R depends on gamma + alpha only
+            gamma = -alpha + math.atan2(-rot[0, 1], rot[1, 1])
+        candidates = [(alpha, beta, gamma)]
+    if hint is None:
+        return np.array(candidates[0])
+    best, best_dist = None, math.inf
+    for cand in candidates:
+        near = [h + _wrap(c - h) for c, h in zip(cand, hint)]
+        dist = sum((n - h) ** 2 for n, h in zip(near, hint))
+        if dist < best_dist:
+            best, best_dist = near, dist
+    return np.array(best)
+
+
+def rpy_rate_matrix(rpy):
+    """``T(alpha, beta, gamma)`` with ``omega = T @ [alpha_dot, beta_dot, gamma_dot]`` (base frame).
+
+    Singular at ``beta = +-pi/2``; it is only ever multiplied, never inverted, by the controller.
+    """
+    a, b, _ = rpy
+    ca, sa, cb, sb = math.cos(a), math.sin(a), math.cos(b), math.sin(b)
+    return np.array([
+        [0.0, -sa, ca * cb],
+        [0.0, ca, sa * cb],
+        [1.0, 0.0, -sb],
+    ])
+
+
+def pose_from_transform(transform, hint=None):
+    """Workspace pose ``[x y z alpha beta gamma]`` of a 4x4 transform (angles near ``hint``)."""
+    rpy = matrix_to_rpy(transform[:3, :3], None if hint is None else hint[3:])
+    return np.concatenate([transform[:3, 3], rpy])
+
+
+def pose_to_transform(pose):
+    """4x4 transform of a workspace pose ``[x y z alpha beta gamma]``."""
+    transform = np.eye(4)
+    transform[:3, :3] = rpy_to_matrix(pose[3:])
+    transform[:3, 3] = pose[:3]
+    return transform
+
+
+def pose(q, hint=None):
+    """Workspace pose ``p = l(q)`` (eq. 3), shape (6,), m and rad, angles on the branch near ``hint``."""
+    return pose_from_transform(fkine(q), hint)
+
+
+def rpy_blkdiag(rpy):
+    """``blkdiag(I3, T(rpy))``: maps workspace-pose rates to the geometric twist ``[v; omega]``."""
+    out = np.eye(6)
+    out[3:, 3:] = rpy_rate_matrix(rpy)
+    return out
+
+
+def jacob_analytic(q, rpy):
+    """Analytical Jacobian of ``p = l(q)`` (eq. 4): ``blkdiag(I, T)^-1 @ J_geo``.
+
+    :param rpy: orientation at which ``T`` is evaluated (the current pose's angles), rad
+    :raises numpy.linalg.LinAlgError: at the roll-pitch-yaw gimbal lock, where it does not exist
+    """
+    return np.linalg.solve(rpy_blkdiag(rpy), jacob_geo(q))
+
+
+#: Arm configurations accepted by :func:`ikine`, as in the toolbox: l/r arm, u/d elbow, n/f wrist.
+IK_CONFIGS = tuple(a + e + w for a in 'lr' for e in 'ud' for w in 'nf')
+
+
+def ikine(target_pose, config='run', tol=1e-12, max_iter=50):
+    """Joint angles that put the end effector at a workspace pose.
+
+    The toolbox's analytic solution (``Puma560.ikine_a``) picks the configuration; a few Newton
+    steps on these kinematics then polish it to ``tol``. Called once per run, so the toolbox's
+    import time (~2 s) is paid only here.
+
+    :param target_pose: ``[x y z alpha beta gamma]`` in the paper's base frame, m and rad
+    :param config: 3 letters, arm ``l``/``r``, elbow ``u``/``d``, wrist ``n``/``f``; default right
+        arm, elbow up, wrist not flipped
+    :returns: joint angles, shape (6,), rad
+    :raises ValueError: for an unknown config or an unreachable pose
+    """
+    if config not in IK_CONFIGS:
+        raise ValueError(f'IK config {config!r} is not one of {", ".join(IK_CONFIGS)}')
+    target_pose = np.asarray(target_pose, dtype=float)
+    if target_pose.shape != (6,) or not np.all(np.isfinite(target_pose)):
+        raise ValueError(f'IK target must be 6 finite numbers [x y z alpha beta gamma], got {target_pose}')
+    import roboticstoolbox as rtb  # slow import, only needed here
+
+    target = pose_to_transform(target_pose)
+    toolbox_target = target.copy()
+    toolbox_target[2, 3] -= BASE_Z
+    sol = rtb.models.DH.Puma560().ikine_a(toolbox_target, config)
+    if not sol.success:
+        raise ValueError(f'pose {target_pose.tolist()} is not reachable in config {config!r}: {sol.reason}')
+    q = np.asarray(sol.q, dtype=float)
+    for _ in range(max_iter):
+        current, jac = fkine_and_jacob_geo(q)
+        err = np.concatenate([target[:3, 3] - current[:3, 3],
+                              _rotation_error(target[:3, :3], current[:3, :3])])
+        if np.max(np.abs(err)) < tol:
+            break
+        q = q + np.linalg.lstsq(jac, err, rcond=None)[0]
+    return q
+
+
+def _rotation_error(r_target, r_current):
+    """Small-angle rotation vector taking ``r_current`` to ``r_target`` (base frame)."""
+    r_err = r_target @ r_current.T
+    return 0.5 * np.array([r_err[2, 1] - r_err[1, 2], r_err[0, 2] - r_err[2, 0], r_err[1, 0] - r_err[0, 1]])
