@@ -18,7 +18,7 @@ else
 fi
 
 # The stamp records what the venv was built from; a match means nothing to do.
-stamp_now=$( { echo "$mode"; cat "${reqs[@]}"; find "$root/src" -name setup.py -o -name setup.cfg -o -name package.xml | sort | xargs cat; } | sha256sum | cut -d' ' -f1)
+stamp_now=$( { echo "$mode"; cat "$0" "${reqs[@]}"; find "$root/src" -name setup.py -o -name setup.cfg -o -name package.xml | sort | xargs cat; } | sha256sum | cut -d' ' -f1)
 stamp_file="$venv/.bootstrap-stamp"
 if [ -f "$stamp_file" ] && [ "$(cat "$stamp_file")" = "$stamp_now" ]; then
   exit 0
@@ -30,12 +30,21 @@ if [ ! -x "$venv/bin/python" ]; then
 fi
 pip=("$venv/bin/python" -m pip --disable-pip-version-check -q)
 # colcon-core wants setuptools<80 (newer ones break --symlink-install).
-"${pip[@]}" install 'pip>=23' 'setuptools<80' wheel
+# pip's configured extra indexes warn once per package when absent: keep the log readable.
+quiet() { "$@" 2>&1 | { grep -v "is ignored: it is neither a file nor a directory" || true; }; return "${PIPESTATUS[0]}"; }
+quiet "${pip[@]}" install 'pip>=23' 'setuptools<80' wheel
+args=()
 for r in "${reqs[@]}"; do args+=(-r "$r"); done
-"${pip[@]}" install "${args[@]}"
+quiet "${pip[@]}" install "${args[@]}"
 # The four packages, editable, so their console scripts land in .venv/bin.
 for pkg in puma_sim kinematic_controller sm_speed_supervisor bringup_scripts; do
-  "${pip[@]}" install --no-deps --no-build-isolation -e "$root/src/$pkg"
+  quiet "${pip[@]}" install --no-deps --no-build-isolation -e "$root/src/$pkg"
+done
+# setup.cfg puts executables in lib/<pkg>/ (where `ros2 run` looks); link them onto the venv's PATH.
+for pkg in puma_sim kinematic_controller sm_speed_supervisor bringup_scripts; do
+  for exe in "$venv/lib/$pkg"/*; do
+    [ -f "$exe" ] && ln -sf "$exe" "$venv/bin/$(basename "$exe")"
+  done
 done
 echo "$stamp_now" > "$stamp_file"
 echo "bootstrap: done" >&2

@@ -3,7 +3,7 @@
 <package format="3">
   <name>bringup_scripts</name>
   <version>0.1.0</version>
-  <description>Bringup, MCAP recording, analysis and the paper's experiments for sm-speed-supervisor.</description>
+  <description>Bringup, MCAP recording, analysis and the paper experiments for sm-speed-supervisor.</description>
   <maintainer email="dev@sm-speed-supervisor.invalid">sm-speed-supervisor developers</maintainer>
   <license>Apache-2.0</license>
 

@@ -17,7 +17,7 @@ setup(
     zip_safe=True,
     maintainer='sm-speed-supervisor developers',
     maintainer_email='dev@sm-speed-supervisor.invalid',
-    description='Bringup, MCAP recording, analysis and the paper's experiments for sm-speed-supervisor.',
+    description='Bringup, MCAP recording, analysis and the paper experiments for sm-speed-supervisor.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

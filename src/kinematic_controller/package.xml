@@ -3,7 +3,7 @@
 <package format="3">
   <name>kinematic_controller</name>
   <version>0.1.0</version>
-  <description>2-DOF workspace kinematic path-tracking controller with the paper's modified Jacobian inverse and joint-speed saturation stages.</description>
+  <description>2-DOF workspace kinematic path-tracking controller with the modified Jacobian inverse and joint-speed saturation stages.</description>
   <maintainer email="dev@sm-speed-supervisor.invalid">sm-speed-supervisor developers</maintainer>
   <license>Apache-2.0</license>
 

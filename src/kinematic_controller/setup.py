@@ -17,7 +17,7 @@ setup(
     zip_safe=True,
     maintainer='sm-speed-supervisor developers',
     maintainer_email='dev@sm-speed-supervisor.invalid',
-    description='2-DOF workspace kinematic path-tracking controller with the paper's modified Jacobian inverse and joint-speed saturation stages.',
+    description='2-DOF workspace kinematic path-tracking controller with the modified Jacobian inverse and joint-speed saturation stages.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -1,0 +1,126 @@
+"""``sm_paper``: run the paper's scenarios (§4) and compare with its Table 1.
+
+Engines: ``graph`` (default) runs each case through the three real ROS 2 nodes in lock-step,
+recorded to MCAP and analysed from the bag alone; ``batch`` runs the same cores in one loop.
+"""
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+from . import report
+from .scenarios import CASES, SCENARIOS, select
+from .trace import summarize
+
+
+def stop_intervals(trace, threshold=1e-3):
+    """Intervals after the first motion where the supervisor held lambda (lambda_dot below
+    ``threshold`` * its peak): ``[(t_start, t_end, lambda, joint_travel (n,))]``."""
+    lambda_dot = trace['lambda_dot']
+    moving = np.flatnonzero(lambda_dot > 0.0)
+    if not moving.size:
+        return []
+    stopped = lambda_dot < threshold * np.max(lambda_dot)
+    stopped[:moving[0]] = False
+    out = []
+    k, n = 0, len(stopped)
+    while k < n:
+        if stopped[k]:
+            j = k
+            while j + 1 < n and stopped[j + 1]:
+                j += 1
+            travel = trace['q'][j] - trace['q'][k]
+            out.append((float(trace['t'][k]), float(trace['t'][j]), float(trace['lam'][k]), travel))
+            k = j + 1
+        else:
+            k += 1
+    return out
+
+
+def describe_singular(results, traces):
+    """What §4.3 describes, in numbers: where case 4 stops and what the others leave behind."""
+    lines = ['Scenario 2 (wrist singularity at lambda = pi):']
+    for case in sorted(traces):
+        tr = traces[case]
+        err = np.linalg.norm(tr['error'], axis=1)
+        second_half = tr['lam'] > np.pi + 0.2
+        lasting = float(np.mean(err[second_half])) if np.any(second_half) else float('nan')
+        line = f'  case {case}: mean ||e|| after the singularity {lasting:.4f}, max {np.max(err):.4f}'
+        if case == 4:
+            long_stops = [s for s in stop_intervals(tr) if s[1] - s[0] > 0.05]
+            for t0, t1, lam, travel in long_stops:
+                line += (f'\n    lambda held at {lam:.4f} from t={t0:.3f} s to {t1:.3f} s; joints moved '
+                         f'{np.array2string(travel, precision=2)} rad meanwhile (4th and 6th reorient)')
+            if not long_stops:
+                line += '\n    (no stop of lambda found)'
+        lines.append(line)
+    return '\n'.join(lines)
+
+
+def run_case(config, engine, out_dir, mode='lockstep'):
+    """One case with the chosen engine: ``(trace, extra)``."""
+    if engine == 'batch':
+        from .batch import run_batch
+        return run_batch(config), {}
+    from .graph import run_graph  # ROS only needed for this engine
+    return run_graph(config, out_dir, mode=mode)
+
+
+def parse_args(argv):
+    parser = argparse.ArgumentParser(
+        prog='sm_paper', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--engine', choices=('graph', 'batch'), default='graph',
+                        help='graph: three ROS 2 processes recorded to MCAP (default); batch: the cores in one loop')
+    parser.add_argument('--scenario', choices=SCENARIOS + ('all',), default='all')
+    parser.add_argument('--case', choices=[str(c) for c in CASES] + ['all'], default='all')
+    parser.add_argument('--out', default='out/paper', help='output directory (results.json, plots, bags)')
+    parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
+                        help='graph engine only: lock-step on /clock (default, deterministic) or wall-clock timers')
+    parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
+    return parser.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    os.makedirs(args.out, exist_ok=True)
+    configs = select(args.scenario, args.case)
+    results, traces = [], {}
+    for config in configs:
+        start = time.perf_counter()
+        try:
+            trace, extra = run_case(config, args.engine, args.out, args.mode)
+        except Exception as exc:  # report which case failed, then stop with a non-zero exit
+            print(f'sm_paper: {config.name} failed: {exc}', file=sys.stderr)
+            return 1
+        wall = time.perf_counter() - start
+        summary = summarize(trace, config)
+        summary.update(engine=args.engine, wall_time_s=wall, **extra)
+        results.append(summary)
+        traces.setdefault(config.scenario, {})[config.case] = trace
+        trace.save_npz(os.path.join(args.out, f'{config.name}.npz'))
+        print(f'{config.name}: {len(trace)} samples in {wall:.2f} s ({args.engine})', file=sys.stderr)
+
+    with open(os.path.join(args.out, 'results.json'), 'w') as f:
+        json.dump(results, f, indent=2)
+    print(report.format_runs(results))
+    table = report.format_table1(results)
+    if table:
+        print()
+        print(table)
+    if 'singular' in traces:
+        print()
+        print(describe_singular(results, traces['singular']))
+    if not args.no_plots:
+        for scenario, by_case in traces.items():
+            for path in report.plot_scenario(scenario, by_case, args.out):
+                print(f'plot: {path}', file=sys.stderr)
+    print(f'\nresults: {os.path.join(args.out, "results.json")}')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
