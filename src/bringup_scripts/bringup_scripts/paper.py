@@ -61,6 +61,25 @@ def describe_singular(results, traces):
     return '\n'.join(lines)
 
 
+def write_report(results, traces, out_dir, plots=True):
+    """results.json, the printed tables and the figures; ``traces`` is ``{scenario: {case: Trace}}``."""
+    with open(os.path.join(out_dir, 'results.json'), 'w') as f:
+        json.dump(results, f, indent=2)
+    print(report.format_runs(results))
+    table = report.format_table1(results)
+    if table:
+        print()
+        print(table)
+    if 'singular' in traces:
+        print()
+        print(describe_singular(results, traces['singular']))
+    if plots:
+        for scenario, by_case in traces.items():
+            for path in report.plot_scenario(scenario, by_case, out_dir):
+                print(f'plot: {path}', file=sys.stderr)
+    print(f'\nresults: {os.path.join(out_dir, "results.json")}')
+
+
 def run_case(config, engine, out_dir, mode='lockstep'):
     """One case with the chosen engine: ``(trace, extra)``."""
     if engine == 'batch':
@@ -104,21 +123,7 @@ def main(argv=None):
         trace.save_npz(os.path.join(args.out, f'{config.name}.npz'))
         print(f'{config.name}: {len(trace)} samples in {wall:.2f} s ({args.engine})', file=sys.stderr)
 
-    with open(os.path.join(args.out, 'results.json'), 'w') as f:
-        json.dump(results, f, indent=2)
-    print(report.format_runs(results))
-    table = report.format_table1(results)
-    if table:
-        print()
-        print(table)
-    if 'singular' in traces:
-        print()
-        print(describe_singular(results, traces['singular']))
-    if not args.no_plots:
-        for scenario, by_case in traces.items():
-            for path in report.plot_scenario(scenario, by_case, args.out):
-                print(f'plot: {path}', file=sys.stderr)
-    print(f'\nresults: {os.path.join(args.out, "results.json")}')
+    write_report(results, traces, args.out, plots=not args.no_plots)
     return 0
 
 

@@ -196,6 +196,8 @@ def jacob_analytic(q, rpy):
     :param rpy: orientation at which ``T`` is evaluated (the current pose's angles), rad
     :raises numpy.linalg.LinAlgError: at the roll-pitch-yaw gimbal lock, where it does not exist
     """
+    if abs(math.cos(rpy[1])) < _GIMBAL_COS:  # T is singular; solve() would not notice (cos(pi/2) = 6e-17)
+        raise np.linalg.LinAlgError(f'no analytical Jacobian at the roll-pitch-yaw gimbal lock (beta = {rpy[1]})')
     return np.linalg.solve(rpy_blkdiag(rpy), jacob_geo(q))
 
 

@@ -61,6 +61,11 @@ def chattering_amplitude(joint_tangent, a_f, sample_time, lambda_dot_d):
     return np.abs(np.asarray(joint_tangent, dtype=float)) * a_f * sample_time * lambda_dot_d
 
 
+def _check_factor(f_sm0):
+    if not 0.0 <= f_sm0 <= 1.0:  # also refuses NaN
+        raise ValueError(f'f_sm0 must be in [0, 1], got {f_sm0}')
+
+
 class SlidingModeSupervisor:
     """``sigma`` (eq. 18), ``u`` (eq. 17), the filter (eq. 22) and ``lambda_dot = f_SM lambda_dot_d``.
 
@@ -79,8 +84,7 @@ class SlidingModeSupervisor:
 
     def __init__(self, a_f, sample_time, lambda_dot_d, sigma_tolerance=DEFAULT_SIGMA_TOLERANCE, f_sm0=0.0):
         check_parameters(a_f, sample_time, lambda_dot_d, sigma_tolerance)
-        if not 0.0 <= f_sm0 <= 1.0:
-            raise ValueError(f'f_sm0 must be in [0, 1], got {f_sm0}')
+        _check_factor(f_sm0)
         self.a_f = float(a_f)
         self.sample_time = float(sample_time)
         self.lambda_dot_d = float(lambda_dot_d)
@@ -105,6 +109,7 @@ class SlidingModeSupervisor:
 
     def reset(self, f_sm0=0.0):
         """Back to a safe start: ``f_SM = f_sm0`` (0 stops the path)."""
+        _check_factor(f_sm0)
         self.f_sm = float(f_sm0)
         self.u = 1.0
         self.sigma = None

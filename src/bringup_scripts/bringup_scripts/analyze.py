@@ -1,0 +1,37 @@
+"""``sm_analyze BAG...``: results.json, the Table 1 comparison and the figures from MCAP bags alone."""
+
+import argparse
+import os
+import sys
+
+from .bag import BagError
+from .bag_analysis import run_config, trace_from_bag
+from .paper import write_report
+from .trace import summarize
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog='sm_analyze', description=__doc__)
+    parser.add_argument('bags', nargs='+', metavar='BAG', help='bag directory or .mcap file recorded by sm_paper')
+    parser.add_argument('--out', default='out/analysis', help='output directory (default: %(default)s)')
+    parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
+    args = parser.parse_args(argv)
+    os.makedirs(args.out, exist_ok=True)
+    results, traces = [], {}
+    for bag in args.bags:
+        try:
+            config = run_config(bag)
+            trace = trace_from_bag(bag, config)
+        except BagError as exc:
+            print(f'sm_analyze: {exc}', file=sys.stderr)
+            return 1
+        summary = summarize(trace, config)
+        summary['bag'] = bag
+        results.append(summary)
+        traces.setdefault(config.scenario, {})[config.case] = trace
+    write_report(results, traces, args.out, plots=not args.no_plots)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

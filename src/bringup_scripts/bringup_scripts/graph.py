@@ -1,0 +1,116 @@
+"""Graph engine: one case through the real three-node graph, recorded to MCAP, analysed from the bag.
+
+Processes (each its own PID, on the run's own ROS domain, localhost-only discovery):
+``sm_record`` first, then ``puma_sim`` (its ``joint_speed_command`` remapped to
+``joint_speed_saturated``), ``kinematic_controller`` and, in case 4, ``sm_speed_supervisor``.
+In lock-step the simulator holds sample 0 until every recorded topic has all its subscribers
+(the start barrier), so the bag holds every message published.
+"""
+
+import json
+import os
+import sys
+
+import yaml
+
+from puma_sim import kinematics
+
+from .bag_analysis import RUN_METADATA, trace_from_bag
+from .launch import ProcessGroup, graph_environment, pick_domain_id
+
+#: Recorded topics and their types.
+RECORDED_TOPICS = {
+    'joint_states': 'sensor_msgs/msg/JointState',
+    'joint_speed_desired': 'sensor_msgs/msg/JointState',
+    'joint_speed_saturated': 'sensor_msgs/msg/JointState',
+    'controller_state': 'sensor_msgs/msg/JointState',
+    'ee_pose': 'geometry_msgs/msg/PoseStamped',
+    '/clock': 'rosgraph_msgs/msg/Clock',
+}
+SUPERVISOR_TOPICS = {
+    'path_speed': 'std_msgs/msg/Float64',
+    'supervisor_state': 'sensor_msgs/msg/JointState',
+    '/diagnostics': 'diagnostic_msgs/msg/DiagnosticArray',
+}
+
+
+def node_parameters(config, q0, mode='lockstep'):
+    """``{node_name: {parameter: value}}`` for one case (what config/*.yaml files hold)."""
+    n = kinematics.N_JOINTS
+    sim = {'mode': mode, 'sample_time': config.sample_time, 'initial_pose': list(config.robot_start),
+           'ik_config': config.ik_config}
+    if q0 is not None:
+        sim['initial_joint_positions'] = [float(v) for v in q0]
+    controller = {
+        'mode': mode, 'sample_time': config.sample_time, 'path_start': list(config.path_start),
+        'path_orientation': config.orientation, 'lambda_end': config.lambda_end, 'gain': config.gain,
+        'eps': config.eps, 'saturation': config.saturation, 'joint_speed_max': [config.q_dot_max] * n,
+        'path_speed_source': 'topic' if config.supervised else 'constant',
+        'constant_path_speed': config.lambda_dot,
+    }
+    params = {'puma_sim': sim, 'kinematic_controller': controller}
+    if config.supervised:
+        params['sm_speed_supervisor'] = {'mode': mode, 'sample_time': config.sample_time, 'a_f': config.a_f,
+                                         'lambda_dot_d': config.lambda_dot}
+    return params
+
+
+def params_yaml(params):
+    """A ``--params-file`` document for ``node_parameters``' output."""
+    return yaml.safe_dump({node: {'ros__parameters': values} for node, values in params.items()}, sort_keys=False)
+
+
+def start_barrier(config):
+    """``topic:N`` entries: the subscribers each topic must have before sample 0."""
+    sup = 1 if config.supervised else 0
+    counts = {'joint_states': 2, 'joint_speed_saturated': 2 + sup, 'joint_speed_desired': 1 + sup,
+              'controller_state': 1, 'ee_pose': 1, '/clock': 1}
+    if config.supervised:
+        counts.update({'path_speed': 2, 'supervisor_state': 1})
+    return [f'{topic}:{n}' for topic, n in counts.items()]
+
+
+def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None):
+    """Run ``config`` through the graph; returns ``(trace, {'bag': path, 'domain_id': id})``."""
+    from .batch import initial_joints
+    run_dir = os.path.join(out_dir, 'runs', config.name)
+    bag_dir = os.path.join(out_dir, 'bags', config.name)
+    os.makedirs(run_dir, exist_ok=True)
+    if os.path.exists(bag_dir):
+        import shutil
+        shutil.rmtree(bag_dir)
+    q0 = initial_joints(config)  # IK once here, so the simulator starts without the toolbox
+    params = node_parameters(config, q0, mode)
+    if mode == 'lockstep':
+        params['puma_sim']['start_barrier'] = start_barrier(config)
+    params_file = os.path.join(run_dir, 'params.yaml')
+    with open(params_file, 'w') as f:
+        f.write(params_yaml(params))
+
+    domain_id = pick_domain_id() if domain_id is None else domain_id
+    group = ProcessGroup(os.path.join(run_dir, 'logs'), graph_environment(domain_id))
+    topics = dict(RECORDED_TOPICS, **(SUPERVISOR_TOPICS if config.supervised else {}))
+    py = sys.executable
+    ros_args = ['--ros-args', '--params-file', params_file]
+    record = [py, '-m', 'bringup_scripts.recorder', '--output', bag_dir,
+              '--metadata', f'{RUN_METADATA}={json.dumps(config.to_dict())}']
+    for topic, type_name in topics.items():
+        record += ['--topic', f'{topic}:{type_name}']
+    if mode == 'lockstep':
+        record += ['--use-sim-time']
+    group.start('sm_record', record)
+    group.start('puma_sim', [py, '-m', 'puma_sim.node', *ros_args, '-r', 'joint_speed_command:=joint_speed_saturated'])
+    if config.supervised:
+        group.start('sm_speed_supervisor', [py, '-m', 'sm_speed_supervisor.node', *ros_args])
+    group.start('kinematic_controller', [py, '-m', 'kinematic_controller.node', *ros_args])
+    expected = config.max_time / config.sample_time
+    timeout = timeout or 60.0 + expected / 200.0  # generous: well below 1 ms per sample is normal
+    try:
+        group.wait_for('kinematic_controller', timeout, watch=[n for n in group.procs if n != 'kinematic_controller'])
+        # The controller flushed its publishers before exiting; let the others finish, the recorder last.
+        group.stop_all(['sm_speed_supervisor', 'puma_sim', 'sm_record'])
+    finally:
+        group.stop_all(['kinematic_controller', 'sm_speed_supervisor', 'puma_sim', 'sm_record'], timeout=3.0)
+    if group.procs['sm_record'].returncode != 0:
+        raise group.failure('sm_record', 'did not close the bag cleanly')
+    return trace_from_bag(bag_dir), {'bag': bag_dir, 'domain_id': domain_id}

@@ -1,0 +1,160 @@
+"""Small ROS 2 helpers shared by this workspace's nodes: QoS, stamps, JointState, parameters, spin.
+
+Only the nodes import this; the numerical cores never do.
+"""
+
+import signal
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+#: Every per-sample stream: reliable (lock-step loses nothing), volatile, a generous queue.
+STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                        history=HistoryPolicy.KEEP_LAST, depth=100)
+#: /clock as rclpy's time source subscribes to it.
+CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                       history=HistoryPolicy.KEEP_LAST, depth=100)
+DIAGNOSTICS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                             history=HistoryPolicy.KEEP_LAST, depth=10)
+
+MODES = ('lockstep', 'realtime')
+
+
+def stamp_to_ns(stamp):
+    """builtin_interfaces/Time -> integer nanoseconds."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def set_stamp(stamp, ns):
+    """Write integer nanoseconds into a builtin_interfaces/Time."""
+    stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
+
+
+def seconds_to_ns(seconds):
+    return int(round(seconds * 1e9))
+
+
+def joint_state(stamp_ns, names, position=(), velocity=()):
+    """A JointState with the given stamp, names and (float) vectors."""
+    msg = JointState()
+    set_stamp(msg.header.stamp, stamp_ns)
+    msg.name = list(names)
+    msg.position = [float(v) for v in position]
+    msg.velocity = [float(v) for v in velocity]
+    return msg
+
+
+def descriptor(description, *, read_only=False, float_range=None, int_range=None):
+    """A ParameterDescriptor; ranges are ``(from, to)`` inclusive."""
+    desc = ParameterDescriptor(description=description, read_only=read_only)
+    if float_range is not None:
+        desc.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
+                                                        to_value=float(float_range[1]), step=0.0)]
+    if int_range is not None:
+        desc.integer_range = [IntegerRange(from_value=int(int_range[0]), to_value=int(int_range[1]), step=1)]
+    return desc
+
+
+def declare(node, name, default, description, **kwargs):
+    """Declare a parameter with a descriptor and return its value."""
+    return node.declare_parameter(name, default, descriptor(description, **kwargs)).value
+
+
+def reject(reason):
+    return SetParametersResult(successful=False, reason=reason)
+
+
+ACCEPT = SetParametersResult(successful=True)
+
+
+def spin(node, timeout_sec=0.05):
+    """Spin with rclpy's EventsExecutor until shutdown.
+
+    EventsExecutor.spin() busy-loops without running callbacks in rclpy 7.1.6; a loop of
+    ``spin_once(timeout_sec=...)`` works and is the fastest way to spin.
+    """
+    from rclpy.experimental import EventsExecutor
+    executor = EventsExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while rclpy.ok(context=node.context) and not getattr(node, 'done', False):
+            executor.spin_once(timeout_sec=timeout_sec)
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def wants_help(args):
+    """True if ``-h``/``--help`` comes before any ``--ros-args``."""
+    import sys
+    args = sys.argv[1:] if args is None else list(args)[1:]
+    head = args[:args.index('--ros-args')] if '--ros-args' in args else args
+    return '-h' in head or '--help' in head
+
+
+def run_node(node_factory, args=None, help_text=None):
+    """The Jazzy ``main()`` of ros2/demos: init, construct, spin, clean up; SIGTERM like Ctrl-C.
+
+    Returns the process exit code: the node's ``exit_code`` attribute if any, else 0; a
+    parameter error (``ValueError`` from the constructor) prints one line and returns 2.
+    ``--help`` prints ``help_text`` (the node's topics and parameters) and returns 0.
+    """
+    if help_text and wants_help(args):
+        print(help_text)
+        return 0
+    rclpy.init(args=args)
+    signal.signal(signal.SIGTERM, lambda *_: rclpy.try_shutdown())
+    node = None
+    code = 0
+    try:
+        node = node_factory()
+        spin(node)
+        code = getattr(node, 'exit_code', 0)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f'error: {exc}', flush=True)
+        code = 2
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+class Param:
+    """One declared parameter: the single source for declaration, validation ranges and --help."""
+
+    def __init__(self, name, default, description, **kwargs):
+        self.name, self.default, self.description, self.kwargs = name, default, description, kwargs
+
+    def declare(self, node):
+        return declare(node, self.name, self.default, self.description, **self.kwargs)
+
+
+def declare_all(node, params):
+    """Declare every :class:`Param`; returns ``{name: value}``."""
+    return {p.name: p.declare(node) for p in params}
+
+
+def help_text(executable, summary, topics, params):
+    """``--help`` text: usage, topics (name, type, direction) and parameters with defaults."""
+    lines = [f'usage: {executable} [--help] [--ros-args -p NAME:=VALUE ... --params-file FILE -r FROM:=TO]',
+             '', summary, '', 'topics:']
+    lines += [f'  {direction:<4} {name:<24} {type_name}' for direction, name, type_name in topics]
+    lines += ['', 'parameters:']
+    for p in params:
+        extra = []
+        if 'float_range' in p.kwargs:
+            extra.append(f'range {list(p.kwargs["float_range"])}')
+        if p.kwargs.get('read_only'):
+            extra.append('read-only')
+        tail = f' ({", ".join(extra)})' if extra else ''
+        lines.append(f'  {p.name} = {p.default!r}{tail}\n      {p.description}')
+    return '\n'.join(lines)

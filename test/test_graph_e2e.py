@@ -1,0 +1,80 @@
+"""End to end: a paper case through the real three-process graph, recorded to MCAP, against the batch engine."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from bringup_scripts.batch import run_batch
+from bringup_scripts.graph import run_graph
+from bringup_scripts.scenarios import paper_case
+from bringup_scripts.trace import FIELDS, summarize
+
+DOMAIN_BASE = 60 + os.getpid() % 40
+
+
+@pytest.fixture(scope='module')
+def regular_case4(tmp_path_factory):
+    out = tmp_path_factory.mktemp('graph')
+    config = paper_case('regular', 4)
+    trace, extra = run_graph(config, str(out), domain_id=DOMAIN_BASE)
+    return config, trace, extra
+
+
+def test_graph_equals_batch_to_1e9(regular_case4):
+    config, graph_trace, _ = regular_case4
+    batch_trace = run_batch(config)
+    assert len(graph_trace) == len(batch_trace) > 5000
+    for name in FIELDS:
+        np.testing.assert_allclose(graph_trace[name], batch_trace[name], rtol=0, atol=1e-9, err_msg=name)
+    ours, ref = summarize(graph_trace, config), summarize(batch_trace, config)
+    assert ours['completion_time_s'] == pytest.approx(ref['completion_time_s'], abs=1e-12)
+    for key, value in ref['rms'].items():
+        assert ours['rms'][key] == pytest.approx(value, abs=1e-9)
+
+
+def test_bag_decodes_with_rosbags_and_mcap(regular_case4):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+    from pathlib import Path
+
+    _, trace, extra = regular_case4
+    bag = Path(extra['bag'])
+    counts_rosbags = {}
+    with AnyReader([bag]) as reader:
+        for connection, _, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)
+            assert msg is not None
+            counts_rosbags[connection.topic] = counts_rosbags.get(connection.topic, 0) + 1
+    counts_mcap = {}
+    files = sorted(bag.glob('*.mcap'))
+    with open(files[0], 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        assert reader.get_header().profile == 'ros2'
+        for schema, channel, _, decoded in reader.iter_decoded_messages():
+            assert schema.encoding == 'ros2msg' and channel.message_encoding == 'cdr'
+            counts_mcap[channel.topic] = counts_mcap.get(channel.topic, 0) + 1
+    assert counts_rosbags == counts_mcap
+    n = len(trace)
+    # Every published message is in the bag: one per sample from the controller and supervisor,
+    # one per sample (plus the final one) from the simulator.
+    assert counts_mcap['/controller_state'] == n
+    assert counts_mcap['/joint_speed_desired'] == counts_mcap['/joint_speed_saturated'] == n
+    assert counts_mcap['/supervisor_state'] == counts_mcap['/path_speed'] == n
+    assert counts_mcap['/joint_states'] == counts_mcap['/clock'] == counts_mcap['/ee_pose'] == n + 1
+
+
+def test_sm_analyze_reads_the_bag_alone(regular_case4, tmp_path):
+    config, trace, extra = regular_case4
+    out = tmp_path / 'analysis'
+    proc = subprocess.run([sys.executable, '-m', 'bringup_scripts.analyze', extra['bag'], '--out', str(out),
+                           '--no-plots'], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    results = json.loads((out / 'results.json').read_text())
+    assert len(results) == 1 and results[0]['case'] == 4
+    assert results[0]['rms']['norm'] == pytest.approx(summarize(trace, config)['rms']['norm'], abs=1e-12)
+    assert 'Table 1' in proc.stdout
