@@ -1,0 +1,29 @@
+"""The shipped config/*.yaml params files match the scenario definitions and load into the nodes."""
+
+import os
+import subprocess
+import sys
+
+import yaml
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'tools'))
+from write_configs import expected_files  # noqa: E402
+
+
+def test_shipped_configs_are_current():
+    for path, text in expected_files().items():
+        with open(path) as f:
+            assert f.read() == text, f'{path} is stale: run tools/run python tools/write_configs.py'
+
+
+def test_every_node_prints_help_with_its_parameters():
+    for module, config_node in (('puma_sim.node', 'puma_sim'), ('kinematic_controller.node', 'kinematic_controller'),
+                                ('sm_speed_supervisor.node', 'sm_speed_supervisor')):
+        proc = subprocess.run([sys.executable, '-m', module, '--help'], capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 0, proc.stderr
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        pkg = module.split('.')[0]
+        with open(os.path.join(root, 'src', pkg, 'config', 'regular.yaml')) as f:
+            params = yaml.safe_load(f)[config_node]['ros__parameters']
+        for name in params:
+            assert f'  {name} = ' in proc.stdout, f'{module} --help does not document {name}'
