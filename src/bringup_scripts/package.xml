@@ -9,6 +9,7 @@
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>puma_sim</exec_depend>
   <exec_depend>kinematic_controller</exec_depend>
   <exec_depend>sm_speed_supervisor</exec_depend>

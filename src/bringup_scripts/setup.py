@@ -22,6 +22,8 @@ setup(
     entry_points={
         'console_scripts': [
             'sm_paper = bringup_scripts.paper:main',
+            'sm_record = bringup_scripts.recorder:main',
+            'sm_analyze = bringup_scripts.analyze:main',
         ],
     },
 )

@@ -93,7 +93,7 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None):
     py = sys.executable
     ros_args = ['--ros-args', '--params-file', params_file]
     record = [py, '-m', 'bringup_scripts.recorder', '--output', bag_dir,
-              '--metadata', f'{RUN_METADATA}={json.dumps(config.to_dict())}']
+              '--metadata', f'{RUN_METADATA}={json.dumps({"config": json.dumps(config.to_dict())})}']
     for topic, type_name in topics.items():
         record += ['--topic', f'{topic}:{type_name}']
     if mode == 'lockstep':

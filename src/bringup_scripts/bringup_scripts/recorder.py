@@ -1,0 +1,276 @@
+"""``sm_record``: record ROS 2 topics into an MCAP bag as Jazzy's ``ros2 bag record`` writes it.
+
+Usage::
+
+    sm_record --output BAG_DIR --topic NAME:TYPE [--topic NAME:TYPE ...] [--use-sim-time]
+              [--depth N] [--ros-args ...]
+
+Each topic is subscribed with ``raw=True`` and an explicit QoS (reliable, volatile, keep_last N)
+and every message's CDR bytes are written exactly as received; log_time is the node's now()
+(sim time with ``--use-sim-time``), publish_time the source timestamp. A topic's MCAP channel is
+registered at its first message, with the offered QoS profiles and the type hash of the
+publishers discovered then (``get_publishers_info_by_topic``); topics that never got a message
+are registered at close with the subscription's QoS and the hash from the installed type
+description. SIGINT or SIGTERM: stop, deliver what is queued, close the bag, exit 0.
+
+Spinning: a loop of ``SingleThreadedExecutor.spin_once(timeout_sec=0.1)``. rclpy 7.1.6's
+EventsExecutor cannot be used: it raises ``SystemError: null argument to internal routine`` for
+any subscription callback that takes the MessageInfo (needed for the source timestamp). The
+callback takes the messages still queued on its subscription itself (~10 us each instead of
+~150 us through the executor). The bag is flushed to the OS every second.
+"""
+
+import argparse
+import os
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from bringup_scripts import bag
+
+#: Seconds between flushes of the bag to the OS while recording (wall time).
+FLUSH_PERIOD = 1.0
+#: After a stop request: how long to keep delivering messages already received, at most.
+DRAIN_TIMEOUT = 2.0
+#: Seconds rclpy may take to shut down once the bag is closed; then the process just exits.
+SHUTDOWN_TIMEOUT = 5.0
+SPIN_TIMEOUT = 0.1
+#: Messages taken from a subscription per callback beyond the one the executor delivered.
+DRAIN_BATCH = 256
+DEFAULT_DEPTH = 1000
+
+
+def parse_topic(spec: str):
+    """'NAME:TYPE' -> (name, type); the type as pkg/msg/Type."""
+    name, sep, type_name = spec.rpartition(':')
+    if not sep or not name or not type_name:
+        raise argparse.ArgumentTypeError(f'expected NAME:TYPE, got {spec!r}')
+    try:
+        package, short = bag.split_type_name(type_name)
+    except bag.BagError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return name, f'{package}/msg/{short}'
+
+
+def parse_metadata(spec: str):
+    """'NAME={"key": value, ...}' -> (name, {key: str})."""
+    import json
+    name, sep, text = spec.partition('=')
+    try:
+        values = json.loads(text) if sep else None
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f'metadata {name!r}: not JSON: {exc}') from None
+    if not name or not isinstance(values, dict):
+        raise argparse.ArgumentTypeError(f'expected NAME=JSON-object, got {spec!r}')
+    return name, {str(k): v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}
+
+
+def build_parser():
+    parser = argparse.ArgumentParser(
+        prog='sm_record',
+        description='Record ROS 2 topics into an MCAP bag (rosbag2 Jazzy layout). '
+                    'Stop with SIGINT (Ctrl-C) or SIGTERM; the bag is closed properly.',
+        epilog='ROS arguments go after --ros-args, e.g. --ros-args -r __ns:=/robot; relative '
+               'topic names are resolved in the node namespace.')
+    parser.add_argument('--output', '-o', required=True, metavar='BAG_DIR',
+                        help='bag directory to create (must not exist or be empty)')
+    parser.add_argument('--topic', '-t', required=True, action='append', type=parse_topic,
+                        metavar='NAME:TYPE', dest='topics',
+                        help='topic and type, e.g. joint_states:sensor_msgs/msg/JointState; '
+                             'repeat for more topics')
+    parser.add_argument('--use-sim-time', action='store_true',
+                        help='log_time from /clock (use_sim_time parameter)')
+    parser.add_argument('--metadata', action='append', type=parse_metadata, default=[], metavar='NAME=JSON',
+                        help='an MCAP metadata record written at the start of the bag: NAME and a JSON '
+                             'object whose values are stored as strings (non-strings JSON-encoded)')
+    parser.add_argument('--depth', type=int, default=DEFAULT_DEPTH, metavar='N',
+                        help=f'subscription history depth, keep_last (default {DEFAULT_DEPTH})')
+    return parser
+
+
+def subscription_qos(depth: int):
+    """The recorder's request: reliable, volatile, keep_last(depth).
+
+    Built here because a discovered publisher's QoS has history UNKNOWN and depth 0, which
+    create_subscription rejects.
+    """
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.VOLATILE)
+
+
+class Recorder(Node):
+    """Subscribes raw to every topic and writes the CDR bytes to a :class:`bag.BagWriter`.
+
+    :param writer: an open :class:`bag.BagWriter`
+    :param topics: [(name, type_name)]; relative names resolve in the node's namespace
+    :param depth: keep_last depth of every subscription
+    """
+
+    def __init__(self, writer, topics, depth=DEFAULT_DEPTH, use_sim_time=False, context=None):
+        overrides = [Parameter('use_sim_time', Parameter.Type.BOOL, True)] if use_sim_time \
+            else []
+        super().__init__('sm_record', context=context, parameter_overrides=overrides)
+        self.writer = writer
+        self.qos = subscription_qos(depth)
+        self.topics = {}          # resolved name -> type name
+        self.received = 0
+        self._subscriptions_by_topic = {}
+        for name, type_name in topics:
+            resolved = self.resolve_topic_name(name)
+            if resolved in self.topics:
+                raise bag.BagError(f'topic {resolved} given twice')
+            msg_type = bag.message_class(type_name)
+            self.topics[resolved] = type_name
+            events = SubscriptionEventCallbacks(
+                incompatible_qos=lambda event, t=resolved: self._on_incompatible(t, event))
+            self._subscriptions_by_topic[resolved] = self.create_subscription(
+                msg_type, resolved, self._callback(resolved), self.qos,
+                raw=True, event_callbacks=events)
+
+    def _callback(self, topic):
+        clock = self.get_clock()
+
+        def record(data, info):
+            log_time = clock.now().nanoseconds
+            if not self.writer.has_topic(topic):
+                self.add_topic(topic)
+            self.writer.write(topic, data, log_time, info['source_timestamp'])
+            self.received += 1
+
+        def on_message(data, info):
+            record(data, info)
+            # Take what else is queued on this subscription right here: ~10 us a message
+            # instead of ~150 us for a trip through the executor per message.
+            sub = self._subscriptions_by_topic[topic]
+            for _ in range(DRAIN_BATCH):
+                with sub.handle:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                if taken is None:
+                    break
+                record(*taken)
+        return on_message
+
+    def _on_incompatible(self, topic, event):
+        policy = getattr(event.last_policy_kind, 'name', event.last_policy_kind)
+        self.get_logger().warning(
+            f'{topic}: a publisher offers a QoS incompatible with the recorder\'s '
+            f'(reliable, volatile): {policy}; its messages are not recorded')
+
+    def add_topic(self, topic):
+        """Register the topic's channel with the offered QoS and type hash of its publishers.
+
+        Fallbacks with no publisher discovered: the subscription's QoS, and the hash from the
+        installed type description.
+        """
+        type_name = self.topics[topic]
+        infos = [i for i in self.get_publishers_info_by_topic(topic)
+                 if i.topic_type == type_name]
+        type_hash = ''
+        for info in infos:
+            text = str(info.topic_type_hash)    # 'RIHS01_<64 hex>' or 'INVALID'
+            if text.startswith('RIHS'):
+                type_hash = text
+                break
+        if not type_hash:
+            type_hash = bag.type_description_hash(type_name)
+        profiles = [i.qos_profile for i in infos] or [self.qos]
+        self.writer.add_topic(topic, type_name, bag.qos_profiles_yaml(profiles), type_hash)
+
+    def finish(self):
+        """Register the topics that got no message and close the bag; returns its metadata."""
+        for topic in self.topics:
+            if not self.writer.has_topic(topic):
+                self.add_topic(topic)
+        return self.writer.close()
+
+
+def _summary(writer):
+    counts = writer.message_counts
+    total = sum(counts.values())
+    per_topic = ', '.join(f'{t}: {n}' for t, n in counts.items())
+    return f'sm_record: wrote {total} messages to {writer.bag_dir} ({per_topic})'
+
+
+def main(argv=None):
+    """Entry point of ``sm_record``; returns the exit code (0 after SIGINT/SIGTERM)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(remove_ros_args(['sm_record'] + argv)[1:])
+    if args.depth < 1:
+        build_parser().error('--depth must be at least 1')
+
+    stop = []
+
+    def request_stop(signum, _frame):
+        stop.append(signum)
+
+    # Our own handlers: the flag is polled between spin_once calls, the bag is closed before
+    # rclpy shuts down (a rare hang in shutdown then costs nothing).
+    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    context = rclpy.Context()
+    rclpy.init(args=['sm_record'] + argv, context=context,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = writer = executor = None
+    code = 0
+    try:
+        for _name, type_name in args.topics:
+            bag.message_class(type_name)     # fail before creating the bag directory
+        writer = bag.BagWriter(args.output)
+        for name, values in args.metadata:
+            writer.add_metadata(name, values)
+        node = Recorder(writer, args.topics, args.depth, args.use_sim_time, context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        print(f'sm_record: recording {len(node.topics)} topics to {args.output}',
+              file=sys.stderr, flush=True)
+        next_flush = time.monotonic() + FLUSH_PERIOD
+        try:
+            while not stop:
+                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
+                if time.monotonic() >= next_flush:
+                    writer.flush()
+                    next_flush = time.monotonic() + FLUSH_PERIOD
+            # Deliver what already arrived: spin until a whole timeout passes with no message.
+            deadline = time.monotonic() + DRAIN_TIMEOUT
+            idle = 0
+            while idle < 2 and time.monotonic() < deadline:
+                before = node.received
+                executor.spin_once(timeout_sec=0.05)
+                idle = idle + 1 if node.received == before else 0
+        except ExternalShutdownException:
+            pass
+        node.finish()
+        print(_summary(writer), file=sys.stderr, flush=True)
+    except bag.BagError as exc:
+        print(f'sm_record: error: {exc}', file=sys.stderr, flush=True)
+        code = 1
+    finally:
+        if writer is not None and not writer.closed:
+            writer.close()
+        # The bag is complete; rclpy's shutdown rarely hangs (~1 in 170 runs): do not wait.
+        watchdog = threading.Timer(SHUTDOWN_TIMEOUT, os._exit, args=(code,))
+        watchdog.daemon = True
+        watchdog.start()
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        watchdog.cancel()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
