@@ -42,8 +42,11 @@ def _stamp(msg):
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
-def trace_from_bag(path, config=None):
-    """A :class:`Trace` with the same fields the batch engine records."""
+def trace_from_bag(path, config=None, strict=True):
+    """A :class:`Trace` with the same fields the batch engine records; time starts at the first sample.
+
+    ``strict``: every sample must be complete (lock-step); otherwise incomplete ones are skipped.
+    """
     config = run_config(path) if config is None else config
     topics = ['/joint_states', '/joint_speed_desired', '/joint_speed_saturated', _STATE, '/supervisor_state']
     by_topic = {t: {} for t in topics}
@@ -57,16 +60,22 @@ def trace_from_bag(path, config=None):
     trace = Trace.empty(0)
     c = trace.columns
     f_sm, u = (0.0, 1.0) if config.supervised else (1.0, 1.0)
+    skipped = 0
     for stamp in stamps:
         try:
             q = by_topic['/joint_states'][stamp].position
             q_dot_d = by_topic['/joint_speed_desired'][stamp].velocity
             q_dot_ds = by_topic['/joint_speed_saturated'][stamp].velocity
-        except KeyError as exc:
-            raise BagError(f'bag {path}: sample at t={stamp} ns is incomplete ({exc} missing)') from None
+        except KeyError:
+            # Lock-step bags are complete (the start barrier); a real-time graph may start before
+            # the recorder has matched every publisher.
+            if strict:
+                raise BagError(f'bag {path}: sample at t={stamp} ns is incomplete') from None
+            skipped += 1
+            continue
         values = np.asarray(states[stamp].position, dtype=float)
         n = len(q)
-        c['t'].append(stamp / 1e9)
+        c['t'].append((stamp - stamps[0]) / 1e9)
         c['lam'].append(values[0])
         c['lambda_dot'].append(values[1])
         c['f_dir'].append(values[2])
@@ -83,7 +92,10 @@ def trace_from_bag(path, config=None):
         if sup is not None:  # what the supervisor made of this sample is used at the next one
             f_sm, u = float(sup.position[0]), float(sup.position[1])
     trace.n_joints = n
-    last = len(stamps) - 1
+    if not c['t']:
+        raise BagError(f'bag {path} has no complete sample')
+    last = len(c['t']) - 1
     lam_next = min(c['lam'][last] + config.sample_time * c['lambda_dot'][last], config.lambda_end)
     finished = lam_next >= config.lambda_end - 1e-9
-    return trace.finish(end_time=len(stamps) * config.sample_time, finished=finished)
+    trace.skipped = skipped
+    return trace.finish(end_time=c['t'][last] + config.sample_time, finished=finished)

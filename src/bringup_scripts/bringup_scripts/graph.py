@@ -113,4 +113,18 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None):
         group.stop_all(['kinematic_controller', 'sm_speed_supervisor', 'puma_sim', 'sm_record'], timeout=3.0)
     if group.procs['sm_record'].returncode != 0:
         raise group.failure('sm_record', 'did not close the bag cleanly')
-    return trace_from_bag(bag_dir), {'bag': bag_dir, 'domain_id': domain_id}
+    trace = trace_from_bag(bag_dir, strict=mode == 'lockstep')
+    extra = {'bag': bag_dir, 'domain_id': domain_id, 'mode': mode, 'incomplete_samples': trace.skipped}
+    if mode == 'realtime':
+        extra['period_stats_s'] = period_stats(trace['t'])
+    return trace, extra
+
+
+def period_stats(t):
+    """Achieved controller period in real time: mean rate, p50/p99/max period, s."""
+    import numpy as np
+    periods = np.diff(np.asarray(t))
+    if periods.size == 0:
+        return {}
+    return {'rate_hz': float(1.0 / np.mean(periods)), 'p50': float(np.percentile(periods, 50)),
+            'p99': float(np.percentile(periods, 99)), 'max': float(np.max(periods))}
