@@ -7,8 +7,8 @@ height, so :data:`BASE_Z` shifts the toolbox's base down by ``d1`` = 0.67183 m.
 Workspace pose ``p = [x y z alpha beta gamma]`` (m, rad) with roll-pitch-yaw orientation
 ``R = Rz(alpha) @ Ry(beta) @ Rx(gamma)`` as in the MATLAB toolbox 7.1.
 
-The toolbox's ``jacob0`` costs ~340 us per call here; these hand-written functions cost a few tens
-of microseconds and are cross-checked against the toolbox to 1e-9 in ``test/test_kinematics.py``.
+The toolbox's ``jacob0`` + ``fkine`` cost ~350 us per call here; ``fkine_and_jacob_geo`` costs
+~55-85 us (bench/bench_core.py) and are cross-checked against the toolbox to 1e-9 in ``test/test_kinematics.py``.
 """
 
 import math
@@ -68,14 +68,7 @@ def jacob_geo(q):
     :returns: shape (6, 6); rows 0-2 linear velocity of the end-effector origin (m/s per rad/s),
         rows 3-5 angular velocity (rad/s per rad/s)
     """
-    frames = _link_frames(q)
-    p_end = frames[-1][:3, 3]
-    jac = np.empty((6, N_JOINTS))
-    for i in range(N_JOINTS):
-        z = frames[i][:3, 2]
-        jac[:3, i] = np.cross(z, p_end - frames[i][:3, 3])
-        jac[3:, i] = z
-    return jac
+    return fkine_and_jacob_geo(q)[1]
 
 
 def fkine_and_jacob_geo(q):

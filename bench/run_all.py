@@ -1,0 +1,52 @@
+"""Run every benchmark of the workspace and print their tables.
+
+Shows: ``bench_core.py`` (per-call cost of the numerical cores against roboticstoolbox, and the
+batch engine's wall time per regular case) and then ``bench_graph.py`` (samples/s of the lock-step
+ROS 2 graph with and without the recorder against a bare three-process rclpy ring, CPU per process,
+and where one lock-step sample's time goes). Each runs in a process of its own, one after the
+other, so neither disturbs the other's timings. About 1.5 min (``--quick``: about 1 min).
+
+Run through the workspace environment: ``tools/run python bench/run_all.py [--quick]``
+(``make bench`` does this).
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='fewer repetitions in both benchmarks')
+    parser.add_argument('--domain-base', type=int, default=170,
+                        help="bench_graph's first ROS_DOMAIN_ID (it uses up to four from here; default 170)")
+    parser.add_argument('--py-spy', metavar='BIN', help='passed to bench_graph: profile the graph with this py-spy')
+    parser.add_argument('--only', choices=('core', 'graph'), help='run one of the two')
+    args = parser.parse_args(argv)
+
+    common = ['--quick'] if args.quick else []
+    runs = []
+    if args.only in (None, 'core'):
+        runs.append(('bench_core.py', common))
+    if args.only in (None, 'graph'):
+        extra = ['--domain-base', str(args.domain_base)] + (['--py-spy', args.py_spy] if args.py_spy else [])
+        runs.append(('bench_graph.py', common + extra))
+
+    t0 = time.perf_counter()
+    failed = []
+    for script, script_args in runs:
+        cmd = [sys.executable, os.path.join(HERE, script)] + script_args
+        print(f'\n# {script} {" ".join(script_args)}\n', flush=True)
+        code = subprocess.call(cmd, stdin=subprocess.DEVNULL)
+        if code != 0:
+            failed.append(f'{script} (exit code {code})')
+    print(f'\nrun_all: {time.perf_counter() - t0:.1f} s' + (f'; FAILED: {", ".join(failed)}' if failed else ''))
+    return 1 if failed else 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
