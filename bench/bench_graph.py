@@ -505,14 +505,7 @@ def profile_without_recorder(config, params_file, out_dir, domain_id, sampler, p
 # Report
 # ------------------------------------------------------------------------------------------------
 
-def table(headers, rows, aligns=None):
-    """Plain-text table (Markdown pipe syntax)."""
-    aligns = aligns or ['<'] + ['>'] * (len(headers) - 1)
-    cells = [[str(c) for c in row] for row in rows]
-    widths = [max(len(h), *(len(r[i]) for r in cells)) if cells else len(h) for i, h in enumerate(headers)]
-    line = lambda row: '| ' + ' | '.join(f'{c:{a}{w}}' for c, a, w in zip(row, aligns, widths)) + ' |'
-    sep = '|' + '|'.join(('-' * (w + 1) + ':') if a == '>' else ('-' * (w + 2)) for a, w in zip(aligns, widths)) + '|'
-    return '\n'.join([line(headers), sep] + [line(r) for r in cells])
+from bench_core import table  # noqa: E402  (bench/ is on sys.path when run as a script)
 
 
 def rate_row(label, samples, seconds, ring_rate):

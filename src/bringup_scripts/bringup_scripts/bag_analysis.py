@@ -97,5 +97,5 @@ def trace_from_bag(path, config=None, strict=True):
     last = len(c['t']) - 1
     lam_next = min(c['lam'][last] + config.sample_time * c['lambda_dot'][last], config.lambda_end)
     finished = lam_next >= config.lambda_end - 1e-9
-    trace.skipped = skipped
+    trace.skipped_samples = skipped
     return trace.finish(end_time=c['t'][last] + config.sample_time, finished=finished)

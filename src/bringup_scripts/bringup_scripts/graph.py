@@ -114,7 +114,7 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None):
     if group.procs['sm_record'].returncode != 0:
         raise group.failure('sm_record', 'did not close the bag cleanly')
     trace = trace_from_bag(bag_dir, strict=mode == 'lockstep')
-    extra = {'bag': bag_dir, 'domain_id': domain_id, 'mode': mode, 'incomplete_samples': trace.skipped}
+    extra = {'bag': bag_dir, 'domain_id': domain_id, 'mode': mode, 'incomplete_samples': trace.skipped_samples}
     if mode == 'realtime':
         extra['period_stats_s'] = period_stats(trace['t'])
     return trace, extra

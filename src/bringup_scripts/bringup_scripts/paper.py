@@ -41,7 +41,7 @@ def stop_intervals(trace, threshold=1e-3):
     return out
 
 
-def describe_singular(results, traces):
+def describe_singular(traces):
     """What §4.3 describes, in numbers: where case 4 stops and what the others leave behind."""
     lines = ['Scenario 2 (wrist singularity at lambda = pi):']
     for case in sorted(traces):
@@ -72,7 +72,7 @@ def write_report(results, traces, out_dir, plots=True):
         print(table)
     if 'singular' in traces:
         print()
-        print(describe_singular(results, traces['singular']))
+        print(describe_singular(traces['singular']))
     if plots:
         for scenario, by_case in traces.items():
             for path in report.plot_scenario(scenario, by_case, out_dir):

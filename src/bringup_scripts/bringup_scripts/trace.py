@@ -23,6 +23,7 @@ class Trace:
     columns: dict = field(default_factory=dict)
     end_time: float = float('nan')
     finished: bool = False
+    skipped_samples: int = 0  #: incomplete samples a real-time bag's analysis left out
 
     @classmethod
     def empty(cls, n_joints):
