@@ -1,17 +1,51 @@
 """Sliding-mode speed auto-regulation supervisor of §3.2 (numpy only, robot-agnostic).
 
 It watches two joint-speed vectors of any length, the desired ``q_dot_d`` and the saturated
-``q_dot_ds``, and nothing else: no Jacobian, no path, no robot model.
+``q_dot_ds``, and nothing else: no Jacobian, no path, no robot model, no knowledge of how the
+saturation is done. The only contract is that the saturation stage returns ``q_dot_d`` unchanged
+(within ``sigma_tolerance``) when it does not act.
 
 Timing (the loop is sampled, so it is broken by one sample): :meth:`SlidingModeSupervisor.update`
 takes the pair of sample ``k`` and returns ``lambda_dot(k+1)``, the path speed the controller
 uses at the next sample. ``f_SM(0) = f_sm0`` (0 by default: the path waits until the initial
 error is small enough for the controller to be unsaturated).
+
+Use from Python::
+
+    from sm_speed_supervisor.supervisor import SlidingModeSupervisor
+
+    sup = SlidingModeSupervisor(a_f=5.0, sample_time=1e-3, lambda_dot_d=5.0)
+    lambda_dot = sup.lambda_dot                  # 0.0 at start
+    for k in range(n):                           # your control loop
+        q_dot_d = my_controller(q, lam, lambda_dot)
+        q_dot_ds = my_saturation(q_dot_d)
+        q = q + Ts * q_dot_ds
+        lam = lam + Ts * lambda_dot
+        lambda_dot = sup.update(q_dot_d, q_dot_ds)   # for sample k + 1
+
+Units: joint speeds in rad/s (or m/s for prismatic joints: the supervisor only compares them),
+``lambda`` in the path's own unit, ``lambda_dot`` in that unit per second.
 """
 
+from __future__ import annotations
+
 import math
+from typing import Optional, Union
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    'DEFAULT_SIGMA_TOLERANCE',
+    'SlidingModeSupervisor',
+    'chattering_amplitude',
+    'check_parameters',
+    'switching_function',
+    'switching_law',
+]
+
+#: A real number as the API accepts it (Python or numpy scalar).
+Real = Union[int, float, np.floating, np.integer]
 
 #: Default tolerance for "sigma = 0" in eq. (17), rad/s. A directionality-preserving saturation
 #: that does not act returns q_dot_d unchanged (sigma exactly 0); the tolerance absorbs the
@@ -19,8 +53,17 @@ import numpy as np
 DEFAULT_SIGMA_TOLERANCE = 1e-9
 
 
-def check_parameters(a_f, sample_time, lambda_dot_d, sigma_tolerance=DEFAULT_SIGMA_TOLERANCE):
-    """Validate the supervisor's parameters; raises ``ValueError`` saying what is allowed."""
+def check_parameters(a_f: Real, sample_time: Real, lambda_dot_d: Real,
+                     sigma_tolerance: Real = DEFAULT_SIGMA_TOLERANCE) -> None:
+    """Validate the supervisor's parameters.
+
+    :param a_f: filter bandwidth of eqs. (19)/(22), rad/s, > 0
+    :param sample_time: Ts, s, > 0, with ``a_f * Ts < 1`` (eq. 22 is then a stable low-pass filter)
+    :param lambda_dot_d: desired path speed, path units per second, > 0
+    :param sigma_tolerance: what counts as ``sigma = 0`` in eq. (17), rad/s, >= 0
+    :raises ValueError: a value is not a finite real number or out of its range; the message says
+        which and what is allowed
+    """
     values = {'a_f': a_f, 'sample_time': sample_time, 'lambda_dot_d': lambda_dot_d,
               'sigma_tolerance': sigma_tolerance}
     for name, value in values.items():
@@ -39,29 +82,51 @@ def check_parameters(a_f, sample_time, lambda_dot_d, sigma_tolerance=DEFAULT_SIG
         raise ValueError(f'sigma_tolerance must be >= 0 rad/s, got {sigma_tolerance}')
 
 
-def switching_function(q_dot_d, q_dot_ds):
-    """``sigma = q_dot_ds - q_dot_d`` (eq. 18)."""
-    return np.asarray(q_dot_ds, dtype=float) - np.asarray(q_dot_d, dtype=float)
+def switching_function(q_dot_d: ArrayLike, q_dot_ds: ArrayLike) -> NDArray[np.float64]:
+    """Switching function ``sigma = q_dot_ds - q_dot_d`` (eq. 18).
+
+    :param q_dot_d: desired joint speeds, shape (n,), rad/s
+    :param q_dot_ds: saturated joint speeds, shape (n,), rad/s
+    :returns: ``sigma``, shape (n,), rad/s (0 for every joint the saturation left alone)
+    :raises ValueError: the two shapes differ
+    """
+    q_dot_d = np.asarray(q_dot_d, dtype=float)
+    q_dot_ds = np.asarray(q_dot_ds, dtype=float)
+    if q_dot_d.shape != q_dot_ds.shape:  # no broadcasting: a length-1 vector is a mistake, not a limit
+        raise ValueError(f'q_dot_d and q_dot_ds need the same shape, got {q_dot_d.shape} and {q_dot_ds.shape}')
+    return q_dot_ds - q_dot_d
 
 
-def switching_law(sigma, tolerance=DEFAULT_SIGMA_TOLERANCE):
-    """``u = 1`` if ``sigma = 0`` (every ``|sigma_i| <= tolerance``) else ``0`` (eq. 17)."""
+def switching_law(sigma: ArrayLike, tolerance: Real = DEFAULT_SIGMA_TOLERANCE) -> float:
+    """Switching law ``u`` of eq. (17): 1 if ``sigma = 0`` (every ``|sigma_i| <= tolerance``), else 0.
+
+    NaN or infinite entries count as saturated (``u = 0``); an empty ``sigma`` gives 1.
+
+    :param sigma: switching function, shape (n,), rad/s
+    :param tolerance: rad/s, >= 0
+    :returns: 1.0 or 0.0
+    """
     return 1.0 if float(np.max(np.abs(sigma), initial=0.0)) <= tolerance else 0.0
 
 
-def chattering_amplitude(joint_tangent, a_f, sample_time, lambda_dot_d):
+def chattering_amplitude(joint_tangent: ArrayLike, a_f: Real, sample_time: Real,
+                         lambda_dot_d: Real) -> NDArray[np.float64]:
     """Chattering estimate of eq. (23): ``Delta_i ~ |[J^-1]_i df/dlambda| a_f Ts lambda_dot_d``.
 
     The supervisor never needs it; it helps choose ``a_f`` and ``Ts`` for a controller whose
-    joint-space path tangent ``J^-1 df/dlambda`` is known.
+    joint-space path tangent ``J^-1 df/dlambda`` is known: once sliding, ``q_dot_d`` stays within
+    about ``Delta`` of the limit it rides on.
 
     :param joint_tangent: ``J^-1(q) df/dlambda``, shape (n,), rad per unit lambda
-    :returns: per-joint band half-width on ``sigma``, shape (n,), rad/s
+    :param a_f: filter bandwidth, rad/s
+    :param sample_time: Ts, s
+    :param lambda_dot_d: desired path speed, 1/s
+    :returns: per-joint band half-width on ``sigma`` (and on ``q_dot_d``), shape (n,), rad/s
     """
     return np.abs(np.asarray(joint_tangent, dtype=float)) * a_f * sample_time * lambda_dot_d
 
 
-def _check_factor(f_sm0):
+def _check_factor(f_sm0: Real) -> None:
     if not 0.0 <= f_sm0 <= 1.0:  # also refuses NaN
         raise ValueError(f'f_sm0 must be in [0, 1], got {f_sm0}')
 
@@ -69,11 +134,25 @@ def _check_factor(f_sm0):
 class SlidingModeSupervisor:
     """``sigma`` (eq. 18), ``u`` (eq. 17), the filter (eq. 22) and ``lambda_dot = f_SM lambda_dot_d``.
 
-    :param a_f: filter bandwidth, rad/s
-    :param sample_time: Ts, s, with ``a_f * Ts < 1``
-    :param lambda_dot_d: desired path speed, 1/s
-    :param sigma_tolerance: what counts as ``sigma = 0``, rad/s
+    One instance per controller; call :meth:`update` once per sample with that sample's pair.
+    The number of joints may be anything (it is not fixed at construction), but both vectors of
+    a pair must have the same length.
+
+    :param a_f: filter bandwidth, rad/s, > 0
+    :param sample_time: Ts, s, > 0, with ``a_f * Ts < 1``
+    :param lambda_dot_d: desired path speed, 1/s, > 0
+    :param sigma_tolerance: what counts as ``sigma = 0``, rad/s, >= 0
     :param f_sm0: initial ``f_SM`` in [0, 1]
+    :raises ValueError: a parameter is out of range (see :func:`check_parameters`)
+
+    Attributes after each :meth:`update` (read them, do not write them):
+
+    * ``sigma`` -- last switching function, shape (n,), rad/s (``None`` before the first update)
+    * ``u`` -- last switching law value, 0.0 or 1.0
+    * ``f_sm`` -- filter state in [0, 1]
+    * ``a_f``, ``sample_time``, ``lambda_dot_d``, ``sigma_tolerance`` -- the parameters, floats
+      (a node may change ``a_f``, ``lambda_dot_d``, ``sigma_tolerance`` between samples after
+      validating them with :func:`check_parameters`)
 
     Example::
 
@@ -82,7 +161,16 @@ class SlidingModeSupervisor:
         lambda_dot = sup.update(q_dot_d, q_dot_ds)   # each sample, for the next one
     """
 
-    def __init__(self, a_f, sample_time, lambda_dot_d, sigma_tolerance=DEFAULT_SIGMA_TOLERANCE, f_sm0=0.0):
+    a_f: float
+    sample_time: float
+    lambda_dot_d: float
+    sigma_tolerance: float
+    f_sm: float
+    u: float
+    sigma: Optional[NDArray[np.float64]]
+
+    def __init__(self, a_f: Real, sample_time: Real, lambda_dot_d: Real,
+                 sigma_tolerance: Real = DEFAULT_SIGMA_TOLERANCE, f_sm0: Real = 0.0) -> None:
         check_parameters(a_f, sample_time, lambda_dot_d, sigma_tolerance)
         _check_factor(f_sm0)
         self.a_f = float(a_f)
@@ -93,13 +181,28 @@ class SlidingModeSupervisor:
         self.u = 1.0
         self.sigma = None
 
+    def __repr__(self) -> str:
+        return (f'SlidingModeSupervisor(a_f={self.a_f!r}, sample_time={self.sample_time!r}, '
+                f'lambda_dot_d={self.lambda_dot_d!r}, sigma_tolerance={self.sigma_tolerance!r}; '
+                f'f_sm={self.f_sm!r})')
+
     @property
-    def lambda_dot(self):
+    def lambda_dot(self) -> float:
         """Current conditioned path speed ``f_SM * lambda_dot_d``, in [0, lambda_dot_d], 1/s."""
         return self.f_sm * self.lambda_dot_d
 
-    def update(self, q_dot_d, q_dot_ds):
-        """Take sample ``k``'s desired and saturated joint speeds; return ``lambda_dot(k+1)``."""
+    def update(self, q_dot_d: ArrayLike, q_dot_ds: ArrayLike) -> float:
+        """Take sample ``k``'s desired and saturated joint speeds; return ``lambda_dot(k+1)``.
+
+        eq. (18) ``sigma = q_dot_ds - q_dot_d``, eq. (17) ``u``, eq. (22)
+        ``f_SM(k+1) = (1 - a_f Ts) f_SM(k) + a_f Ts u(k)``, then ``lambda_dot = f_SM lambda_dot_d``.
+
+        :param q_dot_d: desired joint speeds of sample k, shape (n,), rad/s
+        :param q_dot_ds: the same after the controller's saturation stage, shape (n,), rad/s
+        :returns: ``lambda_dot(k+1)`` in [0, lambda_dot_d], 1/s (also :attr:`lambda_dot`);
+            non-finite input counts as saturated, so the result is always finite
+        :raises ValueError: the two vectors' shapes differ (the state is then unchanged)
+        """
         self.sigma = switching_function(q_dot_d, q_dot_ds)  # eq. (18)
         self.u = switching_law(self.sigma, self.sigma_tolerance)  # eq. (17)
         step = self.a_f * self.sample_time
@@ -107,8 +210,11 @@ class SlidingModeSupervisor:
         self.f_sm = min(max((1.0 - step) * self.f_sm + step * self.u, 0.0), 1.0)
         return self.lambda_dot
 
-    def reset(self, f_sm0=0.0):
-        """Back to a safe start: ``f_SM = f_sm0`` (0 stops the path)."""
+    def reset(self, f_sm0: Real = 0.0) -> None:
+        """Back to a safe start: ``f_SM = f_sm0`` (0 stops the path), ``u = 1``, no ``sigma``.
+
+        :raises ValueError: ``f_sm0`` is not in [0, 1]
+        """
         _check_factor(f_sm0)
         self.f_sm = float(f_sm0)
         self.u = 1.0
