@@ -1,9 +1,7 @@
 """The supervisor node alone beside a controller of this test's own: 7 joints, other names, remapped topics."""
 
 import os
-import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
@@ -15,6 +13,9 @@ from std_msgs.msg import Float64
 
 from sm_speed_supervisor import ros_io
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from dropin_helpers import matched, spin_until, start_processes, supervisor_argv  # noqa: E402
+
 DOMAIN_ID = 110 + os.getpid() % 20
 NAMES = [f'arm/j{i}' for i in range(7)]
 LIMIT = np.array([1.0, 1.0, 0.8, 1.2, 2.0, 2.0, 2.5])
@@ -24,20 +25,13 @@ A_F = 20.0
 
 
 @pytest.fixture(scope='module')
-def supervisor_process():
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    proc = subprocess.Popen(
-        [sys.executable, '-m', 'sm_speed_supervisor.node', '--ros-args', '-r', '__ns:=/robot7',
-         '-p', f'sample_time:={TS}', '-p', f'a_f:={A_F}', '-p', f'lambda_dot_d:={LAMBDA_DOT_D}',
-         '-r', 'joint_speed_desired:=qd_cmd', '-r', 'joint_speed_saturated:=qd_limited', '-r', 'path_speed:=speed'],
-        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+def supervisor_process(tmp_path_factory):
+    group = start_processes(tmp_path_factory.mktemp('dropin'), DOMAIN_ID)
+    proc = group.start('sm_speed_supervisor', supervisor_argv(
+        '/robot7', ['joint_speed_desired:=qd_cmd', 'joint_speed_saturated:=qd_limited', 'path_speed:=speed'],
+        params={'sample_time': TS, 'a_f': A_F, 'lambda_dot_d': LAMBDA_DOT_D}))
     yield proc
-    proc.terminate()
-    try:
-        proc.wait(10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+    group.stop_all()
 
 
 class ToyController:
@@ -50,17 +44,14 @@ class ToyController:
         self.pub_d = self.node.create_publisher(JointState, 'qd_cmd', ros_io.STREAM_QOS)
         self.pub_s = self.node.create_publisher(JointState, 'qd_limited', ros_io.STREAM_QOS)
         self.answers = []
-        self.node.create_subscription(Float64, 'speed', lambda m: self.answers.append(m.data), ros_io.STREAM_QOS)
+        self.sub = self.node.create_subscription(Float64, 'speed', lambda m: self.answers.append(m.data),
+                                                 ros_io.STREAM_QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.k = 0
 
     def wait_until(self, condition, timeout=20.0):
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                raise TimeoutError('supervisor did not answer in time')
-            self.executor.spin_once(timeout_sec=0.01)
+        spin_until(self.executor, condition, timeout, 'an answer from the supervisor')
 
     def run(self, tangent, samples, lambda_dot=0.0):
         """Run ``samples`` lock-step samples; returns (lambda_dots, max |q_dot_ds_i| / limit_i per sample)."""
@@ -88,8 +79,7 @@ class ToyController:
 def test_slows_when_a_joint_saturates_and_returns_when_none_does(supervisor_process):
     toy = ToyController()
     try:
-        toy.wait_until(lambda: toy.pub_d.get_subscription_count() >= 1 and toy.pub_s.get_subscription_count() >= 1
-                       and toy.node.count_publishers('speed') >= 1)
+        toy.wait_until(matched([toy.pub_d, toy.pub_s], [toy.sub]), timeout=60.0)
         # Joint 3 (limit 0.8) would need 4 * 0.5 = 2 rad/s at lambda_dot_d: the path must slow to 1.6.
         tangent = np.array([0.1, -0.2, 0.5, 0.1, 0.3, -0.4, 0.2])
         speeds, usage = toy.run(tangent, 600)
