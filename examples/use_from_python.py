@@ -49,32 +49,53 @@ def inverse(p):
     return np.array([q1, q2])
 
 
-def run(lambda_dot_d=1.0, supervised=True, max_time=30.0):
-    """Track the line once; returns per-sample arrays (lambda, lambda_dot, q_dot_d, q_dot_ds, error, band)."""
-    sup = SlidingModeSupervisor(a_f=A_F, sample_time=TS, lambda_dot_d=lambda_dot_d)
-    q = inverse(START)
-    lam, lambda_dot = 0.0, (sup.lambda_dot if supervised else lambda_dot_d)
-    tangent = END - START                                     # dp/dlambda, m
-    log = {k: [] for k in ('lam', 'lambda_dot', 'q_dot_d', 'q_dot_ds', 'error', 'band')}
-    for _ in range(int(max_time / TS)):
-        if lam >= 1.0:
-            break
-        p, jac = forward(q)
-        error = START + lam * tangent - p
+class PlanarArmLoop:
+    """The user's own loop: arm, line, resolved-rate controller, clipping and plant; one :meth:`step` per sample."""
+
+    def __init__(self, lambda_dot_d=1.0):
+        self.lambda_dot_d = lambda_dot_d
+        self.q = inverse(START)                                # start on the line
+        self.lam = 0.0
+        self.tangent = END - START                             # dp/dlambda, m
+        self.log = {k: [] for k in ('lam', 'lambda_dot', 'q_dot_d', 'q_dot_ds', 'error', 'band')}
+
+    @property
+    def finished(self):
+        return self.lam >= 1.0
+
+    def step(self, lambda_dot):
+        """Sample k at path speed ``lambda_dot`` (1/s): returns ``(q_dot_d, q_dot_ds)``, rad/s, shape (2,)."""
+        p, jac = forward(self.q)
+        error = START + self.lam * self.tangent - p
         jac_inv = np.linalg.inv(jac)
-        q_dot_d = jac_inv @ (tangent * lambda_dot + KP * error)   # resolved rate
-        q_dot_ds = np.clip(q_dot_d, -LIMIT, LIMIT)                 # the user's saturation
-        for key, value in (('lam', lam), ('lambda_dot', lambda_dot), ('q_dot_d', q_dot_d),
-                           ('q_dot_ds', q_dot_ds), ('error', np.linalg.norm(error)),
-                           ('band', chattering_amplitude(jac_inv @ tangent, A_F, TS, lambda_dot_d))):
-            log[key].append(value)
-        q = q + TS * q_dot_ds
-        lam = min(lam + TS * lambda_dot, 1.0)
+        q_dot_d = jac_inv @ (self.tangent * lambda_dot + KP * error)   # resolved rate
+        q_dot_ds = np.clip(q_dot_d, -LIMIT, LIMIT)                      # the user's saturation
+        band = chattering_amplitude(jac_inv @ self.tangent, A_F, TS, self.lambda_dot_d)  # eq. (23)
+        for key, value in (('lam', self.lam), ('lambda_dot', lambda_dot), ('q_dot_d', q_dot_d),
+                           ('q_dot_ds', q_dot_ds), ('error', np.linalg.norm(error)), ('band', band)):
+            self.log[key].append(value)
+        self.q = self.q + TS * q_dot_ds                                 # plant
+        self.lam = min(self.lam + TS * lambda_dot, 1.0)                 # path
+        return q_dot_d, q_dot_ds
+
+    def result(self):
+        log = {k: np.array(v) for k, v in self.log.items()}
+        log['lambda_end'] = self.lam
+        return log
+
+
+def run(lambda_dot_d=1.0, supervised=True, max_time=30.0):
+    """Track the line once; returns per-sample arrays (lam, lambda_dot, q_dot_d, q_dot_ds, error, band)."""
+    sup = SlidingModeSupervisor(a_f=A_F, sample_time=TS, lambda_dot_d=lambda_dot_d)
+    arm = PlanarArmLoop(lambda_dot_d)
+    lambda_dot = sup.lambda_dot if supervised else lambda_dot_d   # 0 at start: f_SM(0) = 0
+    for _ in range(int(max_time / TS)):
+        if arm.finished:
+            break
+        q_dot_d, q_dot_ds = arm.step(lambda_dot)
         if supervised:
-            lambda_dot = sup.update(q_dot_d, q_dot_ds)            # lambda_dot(k+1)
-    log = {k: np.array(v) for k, v in log.items()}
-    log['lambda_end'] = lam
-    return log
+            lambda_dot = sup.update(q_dot_d, q_dot_ds)             # lambda_dot(k+1)
+    return arm.result()
 
 
 def summary(log):
