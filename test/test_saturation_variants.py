@@ -117,3 +117,13 @@ def test_without_the_supervisor_the_same_stage_leaves_the_path(name):
     log = run(saturation, supervised=False)
     assert np.max(excess_over_band(log, q_dot_min, q_dot_max, 0)) > 1.0
     assert np.max(log['error'][1000:]) > 0.1
+
+
+def test_a_stage_that_always_alters_q_dot_d_stops_the_path():
+    """The one contract: a stage that does not act must return q_dot_d unchanged (sigma = 0, eq. 17).
+    A soft saturation (lim * tanh(q_dot_d / lim)) alters every sample, so u stays 0 and lambda never moves."""
+    def soft(q_dot_d):
+        return SYMMETRIC * np.tanh(q_dot_d / SYMMETRIC), 1.0
+    log = run(soft, max_steps=2000)
+    assert not log['finished']
+    assert np.max(log['lambda_dot']) == 0.0
