@@ -119,11 +119,13 @@ def test_without_the_supervisor_the_same_stage_leaves_the_path(name):
     assert np.max(log['error'][1000:]) > 0.1
 
 
-def test_a_stage_that_always_alters_q_dot_d_stops_the_path():
+def test_a_stage_that_always_alters_q_dot_d_makes_the_path_crawl():
     """The one contract: a stage that does not act must return q_dot_d unchanged (sigma = 0, eq. 17).
-    A soft saturation (lim * tanh(q_dot_d / lim)) alters every sample, so u stays 0 and lambda never moves."""
+    A soft saturation (lim * tanh(q_dot_d / lim)) alters every sample by ~ q_dot_d^3 / (3 lim^2), so u
+    is 1 only where that is below sigma_tolerance (|q_dot_d| ~ 1e-3 rad/s): the path crawls."""
     def soft(q_dot_d):
         return SYMMETRIC * np.tanh(q_dot_d / SYMMETRIC), 1.0
-    log = run(soft, max_steps=2000)
+    log = run(soft, max_steps=3000)
     assert not log['finished']
-    assert np.max(log['lambda_dot']) == 0.0
+    assert np.mean(log['lambda_dot']) < 0.01 * CONFIG.lambda_dot
+    assert np.max(np.abs(log['q_dot_d'][-1000:])) < 0.01
