@@ -8,7 +8,7 @@ The graph engine runs the same cores in three processes with the same order (loc
 import numpy as np
 
 from kinematic_controller.control import KinematicController, Saturation
-from kinematic_controller.path import HelixPath
+from kinematic_controller.path import HelixPath, PolylinePath
 from puma_sim import kinematics
 from puma_sim.plant import KinematicPlant
 from sm_speed_supervisor.supervisor import SlidingModeSupervisor
@@ -17,6 +17,13 @@ from .trace import Trace
 
 
 def build_path(config):
+    if config.path == 'polyline':
+        path = PolylinePath(config.path_start, config.path_waypoints)
+        if abs(path.lambda_end - config.lambda_end) > 1e-9:
+            raise ValueError(f'lambda_end {config.lambda_end} is not the polyline\'s length {path.lambda_end}')
+        return path
+    if config.path != 'helix':
+        raise ValueError(f"path {config.path!r} is not one of ('helix', 'polyline')")
     return HelixPath(config.path_start, config.orientation, lambda_end=config.lambda_end)
 
 

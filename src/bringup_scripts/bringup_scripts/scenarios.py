@@ -4,6 +4,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Optional
 
+from kinematic_controller.path import square_path
+
 SCENARIOS = ('regular', 'singular')
 CASES = (1, 2, 3, 4)
 CASE_SATURATION = {1: 'none', 2: 'direct', 3: 'directional', 4: 'directional'}
@@ -32,6 +34,8 @@ class CaseConfig:
     lambda_end: float = 2.0 * math.pi
     max_time: float = 30.0     #: give up (and report) if lambda has not reached its end by then
     extra: dict = field(default_factory=dict)
+    path: str = 'helix'        #: 'helix' (eq. 25, ``orientation``) | 'polyline' (``path_waypoints``)
+    path_waypoints: tuple = ()  #: polyline: positions after path_start, ((x, y, z), ...), m
 
     @property
     def name(self):
@@ -71,6 +75,53 @@ def select(scenario='all', case='all'):
     scenarios = SCENARIOS if scenario == 'all' else (scenario,)
     cases = CASES if case == 'all' else (int(case),)
     return [paper_case(s, c) for s in scenarios for c in cases]
+
+
+#: Paths beyond the paper's (batch engine only: the controller node builds helices alone).
+EXTRA_SCENARIOS = ('square', 'shoulder')
+#: Every scenario :func:`case_config` knows.
+ALL_SCENARIOS = SCENARIOS + EXTRA_SCENARIOS
+_TOOL_DOWN = (0.0, math.pi, 0.0)  # roll-pitch-yaw of §4.2's constant orientation
+
+
+def extra_case(scenario, case):
+    """A path beyond the paper's, case 1..4, starting on the path (``robot_start = path_start``).
+
+    * ``square``: a 0.2 m square in a horizontal plane, tool down (§4.2's orientation), four
+      sharp corners; ``lambda`` is the arc length (m), 0.8 m.
+    * ``shoulder``: a 0.5 m straight line over the shoulder, 0.17 m from the base z axis at its
+      closest (the shoulder offset d3 is 0.150 m: the wrist centre's horizontal distance in the
+      arm plane drops to 0.08 m, near the shoulder singularity), tool down.
+
+    Joint limits 0.5 rad/s as §4.2; case 4: ``Ts`` = 1 ms, ``a_f`` = 20 rad/s and ``lambda_dot_d`` =
+    0.5 m/s, above eq. (21)'s bound everywhere on both paths (0.36 and 0.29 m/s); cases 1-3:
+    a constant 0.2 m/s.
+    """
+    if scenario not in EXTRA_SCENARIOS:
+        raise ValueError(f'scenario {scenario!r} is not one of {EXTRA_SCENARIOS}')
+    if case not in CASES:
+        raise ValueError(f'case {case!r} is not one of {CASES}')
+    if scenario == 'square':
+        start = (0.5, -0.15, 0.0) + _TOOL_DOWN
+        waypoints = tuple(tuple(v) for v in square_path(start, 0.2).vertices[1:].tolist())
+    else:
+        start = (0.3, -0.17, 0.45) + _TOOL_DOWN
+        waypoints = ((-0.2, -0.17, 0.45),)
+    length = float(sum(math.dist(a, b) for a, b in zip((start[:3],) + waypoints, waypoints)))
+    supervised = case == 4
+    timing = (dict(sample_time=1e-3, lambda_dot=0.5, a_f=20.0) if supervised
+              else dict(sample_time=2.5e-3, lambda_dot=0.2))
+    return CaseConfig(scenario=scenario, case=case, path_start=start, robot_start=start,
+                      orientation='constant', saturation=CASE_SATURATION[case], q_dot_max=0.5,
+                      supervised=supervised, lambda_end=length, path='polyline',
+                      path_waypoints=waypoints, **timing)
+
+
+def case_config(scenario, case):
+    """:func:`paper_case` or :func:`extra_case`, whichever knows ``scenario``."""
+    if scenario in EXTRA_SCENARIOS:
+        return extra_case(scenario, case)
+    return paper_case(scenario, case)
 
 
 #: Table 1 of the paper (regular scenario): RMS of each error coordinate and of ||e_p||_2.

@@ -65,3 +65,73 @@ class HelixPath:
             else:
                 out[5] = 0.5
         return out
+
+
+class PolylinePath:
+    """Straight segments from ``start`` through ``waypoints`` at ``start``'s constant orientation.
+
+    ``lambda`` is the arc length (m), so ``|df/dlambda|`` of the position is 1 and ``lambda_dot``
+    is the end effector's speed (m/s). The tangent jumps at each waypoint (a sharp corner): segment
+    ``i`` covers ``(s_i, s_i+1]``, so at a corner ``df_dlambda`` is the left derivative, as at the
+    kink of eq. (26); outside ``[0, lambda_end]`` the first/last segment is extended.
+
+    :param start: ``p_ref(0)``, shape (6,), m and rad
+    :param waypoints: positions after the start, shape (k, 3), k >= 1, m; no zero-length segment
+    """
+
+    def __init__(self, start, waypoints):
+        start = np.array(start, dtype=float)
+        if start.shape != (6,) or not np.all(np.isfinite(start)):
+            raise ValueError(f'path start must be 6 finite numbers [x y z alpha beta gamma], got {start}')
+        waypoints = np.array(waypoints, dtype=float)
+        if waypoints.ndim != 2 or waypoints.shape[1] != 3 or len(waypoints) < 1 or not np.all(np.isfinite(waypoints)):
+            raise ValueError(f'waypoints must be k >= 1 finite positions [x y z], got {waypoints.tolist()}')
+        self.start = start
+        self.vertices = np.vstack([start[:3], waypoints])
+        chords = np.diff(self.vertices, axis=0)
+        lengths = np.linalg.norm(chords, axis=1)
+        if np.any(lengths <= 1e-9):
+            raise ValueError('waypoints must not repeat: a zero-length segment has no tangent')
+        self.directions = chords / lengths[:, None]
+        self.knots = np.concatenate([[0.0], np.cumsum(lengths)])  #: arc length at each vertex, m
+        self.lambda_end = float(self.knots[-1])
+
+    def _segment(self, lam):
+        i = int(np.searchsorted(self.knots, lam, side='left')) - 1
+        return min(max(i, 0), len(self.directions) - 1)
+
+    def f(self, lam):
+        """``p_ref = f(lambda)`` (eq. 1), shape (6,)."""
+        i = self._segment(lam)
+        out = self.start.copy()
+        out[:3] = self.vertices[i] + (lam - self.knots[i]) * self.directions[i]
+        return out
+
+    def df_dlambda(self, lam):
+        """Tangent ``df/dlambda`` (eq. 2), shape (6,): the segment's unit direction, no angle rates."""
+        out = np.zeros(6)
+        out[:3] = self.directions[self._segment(lam)]
+        return out
+
+
+def square_path(start, side, plane='xy'):
+    """A closed square of edge ``side`` (m) from ``start`` in an axis plane, constant orientation.
+
+    Edges go along the plane's first axis, then its second, then back: four 90 degree corners.
+
+    :param plane: ``'xy'``, ``'xz'`` or ``'yz'``
+    """
+    axes = {'xy': (0, 1), 'xz': (0, 2), 'yz': (1, 2)}
+    if plane not in axes:
+        raise ValueError(f'plane {plane!r} is not one of {tuple(axes)}')
+    if not side > 0.0:
+        raise ValueError(f'square side must be > 0 m, got {side}')
+    a, b = axes[plane]
+    origin = np.array(start, dtype=float)[:3]
+    corners = []
+    for da, db in ((1, 0), (1, 1), (0, 1), (0, 0)):
+        c = origin.copy()
+        c[a] += da * side
+        c[b] += db * side
+        corners.append(c)
+    return PolylinePath(start, corners)
