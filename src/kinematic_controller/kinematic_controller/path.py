@@ -97,7 +97,9 @@ class PolylinePath:
         self.lambda_end = float(self.knots[-1])
 
     def _segment(self, lam):
-        i = int(np.searchsorted(self.knots, lam, side='left')) - 1
+        # The knots are sums of lengths (0.2 may be stored as 0.19999999999999998): a corner
+        # within rounding of lam still counts as reached, so the left derivative holds there.
+        i = int(np.searchsorted(self.knots, lam - 1e-12 * self.lambda_end, side='left')) - 1
         return min(max(i, 0), len(self.directions) - 1)
 
     def f(self, lam):

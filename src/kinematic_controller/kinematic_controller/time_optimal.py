@@ -177,7 +177,7 @@ def cell_times(lambdas, qs, q_dot_min, q_dot_max):
 def profile_on_grid(path, robot, lambdas, qs, q_dot_min, q_dot_max, eps):
     """Routes (a) and (b) on one grid: ``(star_a, star_b, t_a, t_b, jumps)``."""
     star_a = np.atleast_1d(speed_from_tangent(joint_tangent(path, robot, lambdas, qs, eps), q_dot_min, q_dot_max))
-    star_b = np.atleast_1d(speed_from_tangent(np.gradient(qs, lambdas, axis=0), q_dot_min, q_dot_max))
+    star_b = np.atleast_1d(speed_from_tangent(np.gradient(qs, lambdas, axis=0, edge_order=2), q_dot_min, q_dot_max))
     t_a = float(np.trapezoid(1.0 / star_a, lambdas))
     t_b = float(np.sum(cell_times(lambdas, qs, q_dot_min, q_dot_max)))
     steps = np.max(np.abs(np.diff(qs, axis=0)), axis=1)
