@@ -13,7 +13,7 @@ started on the path (``robot_start = path_start``):
   with its largest position / orientation errors;
 * the highest constant ``lambda_dot`` for direct saturation (case 2) and directionality-preserving
   saturation (case 3) that does not leave the path -- the whole run within 1 mm and 0.01 rad of
-  ``f(lambda)`` -- found by bisection (1 % in ``lambda_dot``; ``--quick`` 10 %), and its time over ``T*``;
+  ``f(lambda)`` -- found by bisection (2 % in ``lambda_dot``; ``--quick`` 10 %), and its time over ``T*``;
 * chattering in sliding: the limiting joint's excess over its limit against eq. (23)'s band, and
   the largest ``lambda_dot`` step against eq. (22)'s ``a_f Ts lambda_dot_d``;
 * a table of the supervisor's ratio over a small ``a_f`` x ``Ts`` grid per path.
@@ -83,7 +83,7 @@ def path_rows(name, quick, out_dir):
     star_min = float(np.min(profile.lambda_dot_star_b))
     star_max = float(np.max(profile.lambda_dot_star_b))
     lam_end = sup_config.lambda_end
-    rel = 0.1 if quick else 0.01
+    rel = 0.1 if quick else 0.02
     consts = {}
     for case in (2, 3):
         # Below min lambda_dot_star nothing saturates; the search floor keeps runs <= 10 T*.
@@ -172,8 +172,8 @@ def sensitivity_table(names, t_stars, quick):
     from bringup_scripts import optimal
     from bringup_scripts.batch import run_batch
 
-    a_fs = (5.0, 20.0) if quick else (5.0, 20.0, 50.0, 150.0)
-    sample_times = (1e-3,) if quick else (0.25e-3, 1e-3, 2.5e-3)
+    a_fs = (5.0, 20.0) if quick else (5.0, 20.0, 150.0)
+    sample_times = (1e-3,) if quick else (0.5e-3, 1e-3, 2.5e-3)
     rows = []
     for name in [n for n in names if not quick or n in ('regular', 'square')]:
         for ts in sample_times:
