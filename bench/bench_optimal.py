@@ -43,7 +43,8 @@ LAMBDA_UNIT = {'regular': '1/s', 'singular': '1/s', 'square': 'm/s', 'shoulder':
 
 def toppra_time(profile, q_dot_max):
     """toppra's minimum time on the IK joint path (cubic spline through the grid), velocity limits
-    only, starting and ending at route (b)'s ``lambda_dot_star``; None if toppra is not installed."""
+    only, starting and ending at route (b)'s ``lambda_dot_star``; None if toppra is not installed,
+    NaN if it found no parametrization."""
     try:
         import toppra
         import toppra.algorithm
@@ -58,7 +59,7 @@ def toppra_time(profile, q_dot_max):
                                    gridpoints=profile.lam, parametrizer='ParametrizeConstAccel')
     star = profile.lambda_dot_star_b
     trajectory = algo.compute_trajectory(float(star[0]), float(star[-1]))
-    return None if trajectory is None else float(trajectory.duration)
+    return float('nan') if trajectory is None else float(trajectory.duration)
 
 
 def fmt(value, spec='.4f', none='-'):
@@ -99,7 +100,8 @@ def path_rows(name, quick, out_dir):
          f'history {", ".join(f"{n}:{tb:.5f}" for n, _, tb in profile.history)}'],
         ['T* (route a: Jacobian, eq. 21 with eq. 24)', f'{profile.t_star_a:.4f} s',
          f'a/b = {profile.t_star_a / t_star:.4f}'],
-        ['toppra 0.6.10 (velocity limits)', 'not installed' if t_topp is None else f'{t_topp:.4f} s',
+        ['toppra 0.6.10 (velocity limits)', 'not installed' if t_topp is None else (
+            'failed (no parametrization)' if np.isnan(t_topp) else f'{t_topp:.4f} s'),
          '' if t_topp is None else f'/T* = {t_topp / t_star:.4f}'],
         ['lambda_dot_star min / max', f'{star_min:.4g} / {star_max:.4g} {unit}',
          f'{len(profile.jumps)} joint-path jump(s)' + (
