@@ -230,6 +230,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def split_ros_args(argv: Sequence[str]) -> Tuple[List[str], List[str]]:
+    """(our arguments, ROS arguments): the ROS ones are each ``--ros-args ... [--]`` block.
+
+    Only those go to rclpy: rcl would read a bare ``old:=new`` (our --remap value) as a remap rule.
+    """
+    ours, ros, inside = [], [], False
+    for arg in argv:
+        if arg == '--ros-args':
+            inside = True
+            ros.append(arg)
+        elif inside and arg == '--':
+            inside = False
+        else:
+            (ros if inside else ours).append(arg)
+    return ours, ros
+
+
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     """Parse ``sm_replay`` arguments (without ROS arguments); exits 2 on bad syntax."""
     return build_parser().parse_args(list(argv))
@@ -801,6 +818,8 @@ class Player:
                 QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                            durability=DurabilityPolicy.VOLATILE), raw=True, event_callbacks=events)
         self.sent = 0
+        self.last_time_ns = None
+        self._clock_limit = source.start_ns + int(round(args.start_offset * _NS))
         self.sent_by_topic = {t: 0 for t in self.publishers}
         self.total = None
         counts = [info.topics[t].count for t in self.publishers]
@@ -857,7 +876,8 @@ class Player:
                 if self.clock.paused:
                     self.step_requests += 1
         if self.clock_pub is not None and now >= self._next_clock:
-            self.publish_clock(self.clock.bag_time(now))
+            # Never ahead of the message not yet sent: a sim-time node sees no time it has no data for.
+            self.publish_clock(min(self.clock.bag_time(now), self._clock_limit))
             self._next_clock = now + 1.0 / self.args.clock
         if now >= self._next_progress:
             self.show_progress(now)
@@ -903,6 +923,7 @@ class Player:
 
     def wait_until_due(self, t_ns):
         """Return when message time ``t_ns`` is due (or a step releases it while paused)."""
+        self._clock_limit = t_ns
         while True:
             now = time.monotonic()
             self._poll(now)
@@ -966,6 +987,7 @@ class Player:
                 self.triggers_sent += 1
             publisher = self.publishers[m.topic]
             publisher.publish(m.data)
+            self.last_time_ns = m.time_ns
             self.sent += 1
             self.sent_by_topic[m.topic] += 1
             if self.args.wait_acked:
@@ -1011,6 +1033,8 @@ class Player:
     def finish(self):
         """Give reliable subscribers a moment to acknowledge what was sent, end the progress line."""
         from rclpy.duration import Duration
+        if self.clock_pub is not None and self.last_time_ns is not None:
+            self.publish_clock(self.last_time_ns)   # sim time ends at the last message
         deadline = time.monotonic() + FINAL_ACK_TIMEOUT
         for topic, publisher in self.publishers.items():
             if self.qos[topic].reliability == 'reliable' and self.sent_by_topic[topic]:
@@ -1065,8 +1089,8 @@ def check_types(info: BagInfo, topics: Sequence[str]) -> None:
 def main(argv=None) -> int:
     """Entry point of ``sm_replay``; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    from rclpy.utilities import remove_ros_args
-    args = parse_args(remove_ros_args([PROG] + argv)[1:])
+    ours, ros_args = split_ros_args(argv)
+    args = parse_args(ours)
 
     def fail(message, code):
         print(f'{PROG}: error: {message}', file=sys.stderr, flush=True)
@@ -1101,10 +1125,10 @@ def main(argv=None) -> int:
             print(f'{PROG}: note: {note}', file=sys.stderr)
         if controls.fd is not None:
             print(f'{PROG}: controls from {controls.source}: {CONTROL_HELP}', file=sys.stderr, flush=True)
-    return _run(argv, args, info, source, selection, controls, fail)
+    return _run(ros_args, args, info, source, selection, controls, fail)
 
 
-def _run(argv, args, info, source, selection, controls, fail):
+def _run(ros_args, args, info, source, selection, controls, fail):
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
@@ -1121,7 +1145,7 @@ def _run(argv, args, info, source, selection, controls, fail):
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     old_wakeup = signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
     context = rclpy.Context()
-    rclpy.init(args=[PROG] + argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    rclpy.init(args=[PROG] + ros_args, context=context, signal_handler_options=SignalHandlerOptions.NO)
     player = None
     code = EXIT_OK
     try:
