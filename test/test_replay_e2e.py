@@ -454,7 +454,8 @@ def test_start_offset_skips_the_beginning(tmp_path, procs, listener_factory):
     lst = listener_factory(DOMAIN_OPTIONS)
     lst.subscribe('/a', String)
     lst.subscribe('/b', String)
-    rep = procs('replay', replay_argv(bag_dir, '--start-offset', 1.5, '--rate', 5, '--wait-for-subscribers', 1),
+    rep = procs('replay', replay_argv(bag_dir, '--start-offset', 1.5, '--rate', 5, '--wait-for-subscribers', 1,
+                                      '--wait-acked'),
                 DOMAIN_OPTIONS)
     assert lst.spin_until_exit(rep) == 0, rep.output
     assert texts(lst, '/a') == [f'/a {i}' for i in range(15, 20)]
