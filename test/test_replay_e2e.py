@@ -124,7 +124,7 @@ class Listener:
         self.arrival = {}      # topic -> [monotonic s]
         self.matched = {}
 
-    def subscribe(self, topic, msg_type, qos=None):
+    def subscribe(self, topic, msg_type, qos=None, then=None):
         from rclpy.event_handler import SubscriptionEventCallbacks
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         qos = qos or QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
@@ -136,6 +136,8 @@ class Listener:
             self.messages[topic].append(msg)
             self.now_at[topic].append(self.node.get_clock().now().nanoseconds)
             self.arrival[topic].append(time.monotonic())
+            if then is not None:
+                then(msg)
 
         def on_matched(status):
             self.matched[topic] = status.current_count
@@ -227,17 +229,23 @@ def supervisor_params(bag_dir, tmp_path, **changes):
 
 
 def replay_into_fresh_supervisor(bag_dir, tmp_path, procs, listener_factory, **changes):
-    """path_speed of a new supervisor process fed the bag's q_dot_d / q_dot_ds by sm_replay."""
-    from std_msgs.msg import Float64
+    """path_speed of a new supervisor process fed the bag's q_dot_d / q_dot_ds by sm_replay.
+
+    The test is part of the lock-step loop: it answers each path_speed on /replay_ack, and sm_replay
+    waits for that answer (--wait-reply), so the test never falls behind the supervisor's queue.
+    The answer's type is not in the bag: sm_replay takes it from the test's publisher.
+    """
+    from std_msgs.msg import Empty, Float64
     params, _ = supervisor_params(bag_dir, tmp_path, **changes)
     lst = listener_factory(DOMAIN_REGRESSION)
-    lst.subscribe('/path_speed', Float64)
+    ack = lst.node.create_publisher(Empty, '/replay_ack', 1000)
+    lst.subscribe('/path_speed', Float64, then=lambda _msg: ack.publish(Empty()))
     sup = procs('supervisor', [sys.executable, '-m', 'sm_speed_supervisor.node', '--ros-args',
                                '--params-file', str(params)], DOMAIN_REGRESSION)
     lst.spin_until(lambda: lst.matched['/path_speed'] >= 1, START_TIMEOUT, 'the supervisor\'s path_speed', sup)
     rep = procs('replay', replay_argv(bag_dir, '--topics', '/joint_speed_desired', '/joint_speed_saturated',
                                       '--order', 'publish', '--wait-for-subscribers', 1,
-                                      '--wait-reply', '/joint_speed_saturated:/path_speed',
+                                      '--wait-reply', '/joint_speed_saturated:/replay_ack',
                                       '--rate', 1000, '--timeout', 60), DOMAIN_REGRESSION)
     code = lst.spin_until_exit(rep)
     assert code == 0, rep.output
