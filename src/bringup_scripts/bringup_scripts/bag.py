@@ -12,12 +12,22 @@ Layout written by :class:`BagWriter` (rosbag2 Jazzy, metadata version 9)::
                                a 'rosbag2' metadata record with key 'serialized_metadata'
 
 Timestamps are integer nanoseconds throughout (mcap's convention).
+
+Crash safety: messages go into small uncompressed chunks; :meth:`BagWriter.flush` (the recorder
+calls it every ``FLUSH_PERIOD``) ends the chunk in progress, hands it to the OS and asks a
+background thread to fdatasync it, so a SIGKILL loses only what arrived since the last flush and a
+power loss at most that plus one fdatasync. What a crash leaves reads with
+``read_bag(..., allow_truncated=True)``; ``sm_bag_recover`` rewrites it into a complete bag.
+
+Every reader function raises :class:`BagError` (never another exception) for a bag it cannot read:
+missing path, empty or non-MCAP file, truncated file, directory without a bag, undecodable data.
 """
 
 import json
 import os
 import re
 import struct
+import threading
 from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple
 
@@ -32,7 +42,8 @@ SCHEMA_ENCODING = 'ros2msg'
 PROFILE = 'ros2'
 LIBRARY = 'bringup_scripts.bag (sm-speed-supervisor)'
 ROS_DISTRO = 'jazzy'
-#: Bytes of uncompressed messages per chunk: a crash loses at most about this much.
+#: Bytes of uncompressed messages per chunk. A chunk also ends at every flush(), so a crash loses
+#: at most the messages since the last flush (bench/bench_recorder.py: size hardly matters for CPU).
 DEFAULT_CHUNK_SIZE = 64 * 1024
 #: rmw's RMW_DURATION_INFINITE, the value discovered endpoints report, in ns.
 DURATION_INFINITE_NS = 2 ** 63 - 1
@@ -265,40 +276,91 @@ class _Topic:
         self.count = 0
 
 
+class _Syncer(threading.Thread):
+    """fdatasync()s a file descriptor on request, off the recording thread (a slow disk's sync
+    must not stall the executor). Requests coalesce: one sync covers everything written before it
+    started."""
+
+    def __init__(self, fd: int):
+        super().__init__(name='bag-fdatasync', daemon=True)
+        self._fd = fd
+        self._wake = threading.Event()
+        self._quit = False
+        self.syncs = 0
+        self.sync_seconds = 0.0
+        self.error: Optional[OSError] = None
+
+    def request(self) -> None:
+        self._wake.set()
+
+    def run(self) -> None:
+        import time
+        while True:
+            self._wake.wait()
+            self._wake.clear()
+            if self._quit:
+                return
+            start = time.perf_counter()
+            try:
+                os.fdatasync(self._fd)
+            except OSError as exc:      # reported by close(); recording goes on
+                self.error = exc
+            self.sync_seconds += time.perf_counter() - start
+            self.syncs += 1
+
+    def stop(self) -> None:
+        self._quit = True
+        self._wake.set()
+        self.join()
+
+
 class BagWriter:
     """Write a rosbag2-compatible bag: ``bag_dir/<name>_0.mcap`` and ``bag_dir/metadata.yaml``.
 
-    Messages are CDR bytes written as received. Chunks are small and uncompressed, so a crash
-    loses at most the chunk in progress plus what arrived since the last :meth:`flush`.
-    Use :meth:`close` (or ``with``) to write the summary, the ``rosbag2`` metadata record and
-    metadata.yaml.
+    Messages are CDR bytes written as received. Chunks are small and uncompressed; :meth:`flush`
+    ends the chunk in progress, so a crash loses at most what arrived since the last flush (and a
+    partial chunk of ``chunk_size`` bytes at most). Use :meth:`close` (or ``with``) to write the
+    summary, the ``rosbag2`` metadata record and metadata.yaml.
 
     :param bag_dir: directory to create (an existing one must be empty)
     :param name: base name of the .mcap file (default: the directory's name)
     :param chunk_size: bytes of messages per MCAP chunk
     :param custom_data: str -> str stored as the bag's custom_data
+    :param fsync: after each :meth:`flush`, fdatasync the file in a background thread (survives a
+        power loss, not only a crash of the process)
     """
 
     def __init__(self, bag_dir, *, name: Optional[str] = None,
                  chunk_size: int = DEFAULT_CHUNK_SIZE, custom_data: Optional[dict] = None,
-                 ros_distro: str = ROS_DISTRO, library: str = LIBRARY):
+                 ros_distro: str = ROS_DISTRO, library: str = LIBRARY, fsync: bool = True):
         from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
 
+        if chunk_size < 1:
+            raise BagError(f'chunk size must be at least 1 byte, got {chunk_size}')
         self.bag_dir = Path(bag_dir)
         if self.bag_dir.exists() and (not self.bag_dir.is_dir() or any(self.bag_dir.iterdir())):
             raise BagError(f'output {self.bag_dir} exists and is not an empty directory')
-        self.bag_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            self.bag_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise BagError(f'cannot create {self.bag_dir}: {exc.strerror or exc}') from None
         base = name or self.bag_dir.resolve().name
         self.relative_path = f'{base}_0.{STORAGE_IDENTIFIER}'
         self.path = self.bag_dir / self.relative_path
         self.custom_data = dict(custom_data or {})
         self.ros_distro = ros_distro
+        self.chunk_size = int(chunk_size)
         self._topics: Dict[str, _Topic] = {}
         self._schemas: Dict[str, int] = {}
         self._start_ns: Optional[int] = None
         self._end_ns: Optional[int] = None
         self._closed = False
+        self.flushes = 0
         self._stream = open(self.path, 'wb')
+        self._synced_size = 0
+        self._syncer = _Syncer(self._stream.fileno()) if fsync else None
+        if self._syncer is not None:
+            self._syncer.start()
         self._writer = Writer(self._stream, chunk_size=chunk_size,
                               compression=CompressionType.NONE)
         self._writer.start(profile=PROFILE, library=f'{library}; {LIBRARY_IDENTIFIER}')
@@ -309,6 +371,8 @@ class BagWriter:
         """An MCAP metadata record (e.g. the run's configuration), written now so a crash keeps it."""
         self._check_open()
         self._writer.add_metadata(name, dict(values))
+        self._stream.flush()
+        self._request_sync()
 
     def has_topic(self, name: str) -> bool:
         return name in self._topics
@@ -357,9 +421,29 @@ class BagWriter:
             self._end_ns = max(self._end_ns, log_time_ns)
 
     def flush(self) -> None:
-        """End the chunk in progress and push everything to the OS (no fsync)."""
-        if not self._closed:
-            self._writer.flush()
+        """End the chunk in progress, push everything to the OS, and (``fsync``) have it synced.
+
+        Cheap when nothing was written since the last call.
+        """
+        if self._closed:
+            return
+        self._writer.flush()
+        self.flushes += 1
+        self._request_sync()
+
+    def _request_sync(self) -> None:
+        if self._syncer is not None:
+            size = self._stream.tell()
+            if size != self._synced_size:
+                self._synced_size = size
+                self._syncer.request()
+
+    @property
+    def sync_stats(self) -> Tuple[int, float]:
+        """(fdatasync calls so far, seconds they took in total); (0, 0.0) without ``fsync``."""
+        if self._syncer is None:
+            return 0, 0.0
+        return self._syncer.syncs, self._syncer.sync_seconds
 
     # -- summary -------------------------------------------------------------------------------
     @property
@@ -410,15 +494,23 @@ class BagWriter:
         if self._closed:
             return self.metadata()
         meta = self.metadata()
-        self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump_yaml(meta)})
-        self._writer.finish()
-        self._stream.flush()
-        os.fsync(self._stream.fileno())
-        self._stream.close()
         self._closed = True
+        try:
+            self._writer.add_metadata('rosbag2', {'serialized_metadata': _dump_yaml(meta)})
+            self._writer.finish()
+            self._stream.flush()
+        finally:
+            if self._syncer is not None:
+                self._syncer.stop()         # before the descriptor goes away
+            try:
+                os.fsync(self._stream.fileno())
+            finally:
+                self._stream.close()
         tmp = self.bag_dir / (METADATA_FILENAME + '.tmp')
-        tmp.write_text(_dump_yaml({'rosbag2_bagfile_information': meta}) + '\n',
-                       encoding='utf-8')
+        with open(tmp, 'w', encoding='utf-8') as f:
+            f.write(_dump_yaml({'rosbag2_bagfile_information': meta}) + '\n')
+            f.flush()
+            os.fsync(f.fileno())
         tmp.replace(self.bag_dir / METADATA_FILENAME)
         return meta
 
@@ -448,52 +540,248 @@ class BagMessage(NamedTuple):
     msg: object
 
 
+def _os_error(path, exc: OSError) -> BagError:
+    return BagError(f'cannot read {path}: {exc.strerror or exc}')
+
+
 def mcap_files(path) -> List[Path]:
-    """The .mcap file(s) of a bag directory (from metadata.yaml, else *.mcap) or a .mcap file."""
+    """The .mcap file(s) of a bag directory (from metadata.yaml, else *.mcap) or a .mcap file.
+
+    :raises BagError: missing path, not a file or directory, bad metadata.yaml, no .mcap file
+    """
     path = Path(path)
-    if not path.exists():
-        raise BagError(f'bag {path} does not exist')
-    if path.is_file():
-        return [path]
-    meta_path = path / METADATA_FILENAME
-    if meta_path.is_file():
-        try:
-            info = yaml.safe_load(meta_path.read_text(encoding='utf-8'))
-            relative = info['rosbag2_bagfile_information']['relative_file_paths']
-        except (yaml.YAMLError, KeyError, TypeError) as exc:
-            raise BagError(f'{meta_path} is not rosbag2 metadata: {exc}') from None
-        files = [path / Path(p).name for p in relative]
-        missing = [str(f) for f in files if not f.is_file()]
-        if missing:
-            raise BagError(f'bag {path}: files listed in metadata.yaml are missing: {missing}')
+    try:
+        if not path.exists():
+            raise BagError(f'bag {path} does not exist')
+        if path.is_file():
+            return [path]
+        if not path.is_dir():
+            raise BagError(f'bag {path} is neither a file nor a directory')
+        meta_path = path / METADATA_FILENAME
+        if meta_path.is_file():
+            try:
+                info = yaml.safe_load(meta_path.read_text(encoding='utf-8'))
+                relative = info['rosbag2_bagfile_information']['relative_file_paths']
+                files = [path / Path(str(p)).name for p in relative]
+            except (yaml.YAMLError, UnicodeDecodeError, KeyError, TypeError) as exc:
+                raise BagError(f'{meta_path} is not rosbag2 metadata: '
+                               f'{type(exc).__name__}: {_one_line(exc)}') from None
+            if not files:
+                raise BagError(f'{meta_path} lists no bag file')
+            missing = [str(f) for f in files if not f.is_file()]
+            if missing:
+                raise BagError(f'bag {path}: files listed in metadata.yaml are missing: {missing}')
+            return files
+        files = sorted(f for f in path.glob('*.mcap') if f.is_file())
+        if not files:
+            raise BagError(f'bag directory {path} has no metadata.yaml and no .mcap file'
+                           + (' (it is empty)' if not any(path.iterdir()) else ''))
         return files
-    files = sorted(path.glob('*.mcap'))
-    if not files:
-        raise BagError(f'bag directory {path} has no metadata.yaml and no .mcap file')
-    return files
+    except OSError as exc:
+        raise _os_error(path, exc) from None
+
+
+def _one_line(exc) -> str:
+    return ' '.join(str(exc).split())
+
+
+def check_mcap_file(path: Path) -> bool:
+    """Raise BagError unless ``path`` is an MCAP file; True if it is complete (closing magic).
+
+    :raises BagError: empty, not MCAP (opening magic), unreadable
+    """
+    path = Path(path)
+    try:
+        size = path.stat().st_size
+        if size == 0:
+            raise BagError(f'{path} is empty (0 bytes)')
+        with open(path, 'rb') as f:
+            head = f.read(len(_MCAP_MAGIC))
+            if head != _MCAP_MAGIC:
+                raise BagError(f'{path} is not an MCAP file (starts with {head[:8]!r})')
+            tail = b''
+            if size >= 2 * len(_MCAP_MAGIC):
+                f.seek(-len(_MCAP_MAGIC), os.SEEK_END)
+                tail = f.read(len(_MCAP_MAGIC))
+    except OSError as exc:
+        raise _os_error(path, exc) from None
+    return tail == _MCAP_MAGIC
 
 
 def _check_magic(path: Path) -> None:
-    size = path.stat().st_size
-    if size == 0:
-        raise BagError(f'{path} is empty (0 bytes)')
-    with open(path, 'rb') as f:
-        head = f.read(len(_MCAP_MAGIC))
-        if head != _MCAP_MAGIC:
-            raise BagError(f'{path} is not an MCAP file (starts with {head!r})')
-        tail = b''
-        if size >= 2 * len(_MCAP_MAGIC):
-            f.seek(-len(_MCAP_MAGIC), os.SEEK_END)
-            tail = f.read(len(_MCAP_MAGIC))
-        if tail != _MCAP_MAGIC:
-            raise BagError(
-                f'{path} is truncated (no closing MCAP magic: the recorder did not close it); '
-                'read_bag(..., allow_truncated=True) reads the messages up to the break')
+    if not check_mcap_file(path):
+        raise BagError(
+            f'{path} is truncated (no closing MCAP magic: the recorder was killed or crashed '
+            'before closing it); sm_bag_recover rewrites what survived into a complete bag')
 
 
 def _read_errors():
-    from mcap.exceptions import McapError
-    return (McapError, struct.error, EOFError, OSError, ValueError, KeyError, IndexError)
+    # Damaged files make the mcap reader and the CDR decoder raise almost anything.
+    return (Exception,)
+
+
+def _read_error(file, exc) -> BagError:
+    return BagError(f'cannot read {file}: {type(exc).__name__}: {_one_line(exc)}')
+
+
+def _check_ros2_channel(file, schema, channel) -> None:
+    if channel.message_encoding != SERIALIZATION_FORMAT:
+        raise BagError(f'{file}: topic {channel.topic} has message encoding '
+                       f'{channel.message_encoding!r}, not {SERIALIZATION_FORMAT!r}: '
+                       'not a ROS 2 bag')
+    if schema is None or schema.encoding != SCHEMA_ENCODING:
+        encoding = None if schema is None else schema.encoding
+        raise BagError(f'{file}: topic {channel.topic} has schema encoding {encoding!r}, '
+                       f'not {SCHEMA_ENCODING!r}: not a ROS 2 bag')
+
+
+class ScanReport:
+    """What :func:`scan_mcap` found besides the records: is the file complete, where is it damaged.
+
+    ``damage_offset`` is the byte offset of the first record that could not be read (None: none);
+    everything from there on is lost, except later chunks after a bad one whose framing was intact.
+    """
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.size = 0
+        self.complete = False        # footer and closing magic read
+        self.damage_offset: Optional[int] = None
+        self.damage = ''
+        self.bad_chunks = 0
+        self.chunks = 0
+        self.end_offset = 0          # bytes read as valid records
+
+    def damaged(self, offset: int, what: str) -> None:
+        if self.damage_offset is None:
+            self.damage_offset, self.damage = offset, what
+
+
+def _record_name(opcode: int) -> str:
+    from mcap.opcode import Opcode
+    try:
+        return Opcode(opcode).name.lower()
+    except ValueError:
+        return f'opcode 0x{opcode:02x}'
+
+
+def _parse_record(opcode: int, body: bytes):
+    """One MCAP record from its body bytes (None: a record we do not need)."""
+    from io import BytesIO
+
+    from mcap.data_stream import ReadDataStream
+    from mcap.opcode import Opcode
+    from mcap import records as r
+    stream = ReadDataStream(BytesIO(body))
+    if opcode == Opcode.MESSAGE:
+        record = r.Message.read(stream, len(body))
+    else:
+        kinds = {Opcode.HEADER: r.Header, Opcode.FOOTER: r.Footer, Opcode.SCHEMA: r.Schema,
+                 Opcode.CHANNEL: r.Channel, Opcode.CHUNK: r.Chunk, Opcode.METADATA: r.Metadata,
+                 Opcode.ATTACHMENT: r.Attachment, Opcode.DATA_END: r.DataEnd}
+        kind = kinds.get(opcode)
+        if kind is None:
+            return None
+        record = kind.read(stream)
+    if stream.count > len(body):
+        raise BagError('record longer than its length field')
+    return record
+
+
+def _chunk_records(chunk) -> list:
+    """The schemas, channels and messages inside a chunk; raises on any damage (CRC included)."""
+    from mcap.opcode import Opcode
+    from mcap.stream_reader import get_chunk_data_stream
+    stream, length = get_chunk_data_stream(chunk, validate_crc=True)
+    data = stream.read(length) if length else b''
+    if len(data) != length or length != chunk.uncompressed_size:
+        raise BagError(f'chunk holds {len(data)} bytes, its header says {chunk.uncompressed_size}')
+    out, pos = [], 0
+    while pos < length:
+        if pos + 9 > length:
+            raise BagError('chunk ends inside a record header')
+        opcode, size = struct.unpack_from('<BQ', data, pos)
+        if pos + 9 + size > length:
+            raise BagError(f'{_record_name(opcode)} record runs past the end of its chunk')
+        if opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
+            out.append(_parse_record(opcode, data[pos + 9:pos + 9 + size]))
+        pos += 9 + size
+    return out
+
+
+def scan_mcap(path, report: Optional[ScanReport] = None) -> Iterator[object]:
+    """Yield the records of an MCAP file in file order, reading up to its first damage.
+
+    Yields mcap ``Header``, ``Schema``, ``Channel``, ``Message``, ``Metadata`` and ``Attachment``
+    records (a chunk's content in place of the chunk; schemas and channels again from the
+    summary, if any: dedupe by id). Unlike mcap's readers it never raises on damage: a file cut
+    short (a crash), zero-filled (a power loss) or with a bad chunk ends the scan there, or skips
+    the chunk if its framing is intact; ``report`` says where.
+
+    :raises BagError: missing, empty, unreadable or not MCAP (opening magic)
+    """
+    from mcap import records as r
+
+    path = Path(path)
+    report = ScanReport(path) if report is None else report
+    check_mcap_file(path)
+    try:
+        f = open(path, 'rb')
+    except OSError as exc:
+        raise _os_error(path, exc) from None
+    with f:
+        size = report.size = os.fstat(f.fileno()).st_size
+        f.seek(len(_MCAP_MAGIC))
+        pos = report.end_offset = len(_MCAP_MAGIC)
+        while True:
+            head = f.read(9)
+            if not head:
+                report.damaged(pos, 'the file ends without a footer (not closed)')
+                return
+            if len(head) < 9:
+                report.damaged(pos, f'the file ends inside a record header ({len(head)} of 9 bytes)')
+                return
+            opcode, length = struct.unpack('<BQ', head)
+            name = _record_name(opcode)
+            if opcode == 0:
+                zeros = length == 0 and not head.strip(b'\0')
+                report.damaged(pos, 'zero bytes instead of a record (a power loss?)' if zeros
+                               else 'invalid record opcode 0x00')
+                return
+            if length > size - pos - 9:
+                report.damaged(pos, f'the file ends inside a {name} record '
+                                    f'({size - pos - 9} of {length} bytes)')
+                return
+            body = f.read(length)
+            try:
+                record = _parse_record(opcode, body)
+            except Exception as exc:    # a damaged record: nothing after it can be trusted
+                report.damaged(pos, f'unreadable {name} record: {type(exc).__name__}: '
+                                    f'{_one_line(exc)}')
+                return
+            start, pos = pos, pos + 9 + length
+            if isinstance(record, r.Footer):
+                if f.read(len(_MCAP_MAGIC)) == _MCAP_MAGIC:
+                    report.complete = True
+                    report.end_offset = size
+                else:
+                    report.damaged(pos, 'no closing magic after the footer')
+                return
+            if isinstance(record, r.Chunk):
+                report.chunks += 1
+                try:
+                    inner = _chunk_records(record)
+                except Exception as exc:    # framing intact: skip this chunk, go on
+                    report.bad_chunks += 1
+                    report.damaged(start, f'bad chunk: {type(exc).__name__}: {_one_line(exc)}')
+                    continue
+                report.end_offset = pos if report.damage_offset is None else report.end_offset
+                yield from inner
+                continue
+            if report.damage_offset is None:
+                report.end_offset = pos
+            if record is not None and not isinstance(record, r.DataEnd):
+                yield record
 
 
 def iter_bag(path, topics: Optional[Iterable[str]] = None, *,
@@ -505,57 +793,96 @@ def iter_bag(path, topics: Optional[Iterable[str]] = None, *,
     :param topics: only these topic names (fully qualified); None: all
     :param allow_truncated: read a file that was not closed (crash) up to its break instead of
         raising
-    :raises BagError: missing path, not MCAP, empty or truncated file, undecodable message
+    :raises BagError: missing path, not MCAP, empty or truncated file, not a ROS 2 bag (encodings),
+        undecodable message
     """
-    from mcap.reader import NonSeekingReader, make_reader
+    from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    errors = _read_errors()
-    wanted = None if topics is None else list(topics)
+    wanted = None if topics is None else set(topics)
     for file in mcap_files(path):
-        truncated = False
+        if not check_mcap_file(file):
+            if not allow_truncated:
+                _check_magic(file)
+            yield from _iter_truncated(file, wanted)
+            continue
         try:
-            _check_magic(file)
-        except BagError:
-            if not allow_truncated or file.stat().st_size == 0:
-                raise
-            truncated = True
-        with open(file, 'rb') as stream:
+            stream = open(file, 'rb')
+        except OSError as exc:
+            raise _os_error(file, exc) from None
+        with stream:
             try:
-                if truncated:
-                    reader = NonSeekingReader(stream, decoder_factories=[DecoderFactory()])
-                    messages = reader.iter_decoded_messages(topics=wanted, log_time_order=False)
-                else:
-                    reader = make_reader(stream, decoder_factories=[DecoderFactory()])
-                    messages = reader.iter_decoded_messages(topics=wanted)
-                for _schema, channel, message, decoded in messages:
+                reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+                messages = reader.iter_decoded_messages(
+                    topics=None if wanted is None else sorted(wanted))
+                checked = set()
+                for schema, channel, message, decoded in messages:
+                    if channel.id not in checked:
+                        _check_ros2_channel(file, schema, channel)
+                        checked.add(channel.id)
                     yield BagMessage(channel.topic, message.log_time, message.publish_time,
                                      decoded)
             except BagError:
                 raise
-            except errors as exc:
-                if truncated:
-                    return  # the break of a file that was never closed
-                raise BagError(f'cannot read {file}: {type(exc).__name__}: {exc}') from exc
+            except _read_errors() as exc:
+                raise _read_error(file, exc) from exc
+
+
+def _iter_truncated(file, wanted) -> Iterator[BagMessage]:
+    """Messages of a file that was not closed, in file order, up to its break."""
+    from mcap import records as r
+    from mcap_ros2.decoder import DecoderFactory
+
+    factory = DecoderFactory()
+    schemas, channels, decoders = {}, {}, {}
+    for record in scan_mcap(file):
+        if isinstance(record, r.Schema):
+            schemas.setdefault(record.id, record)
+        elif isinstance(record, r.Channel):
+            channels.setdefault(record.id, record)
+        elif isinstance(record, r.Message):
+            channel = channels.get(record.channel_id)
+            if channel is None:
+                raise BagError(f'{file}: message on channel {record.channel_id}, '
+                               'which has no channel record')
+            if wanted is not None and channel.topic not in wanted:
+                continue
+            decode = decoders.get(channel.id)
+            try:
+                if decode is None:
+                    schema = schemas.get(channel.schema_id)
+                    _check_ros2_channel(file, schema, channel)
+                    decode = decoders[channel.id] = factory.decoder_for(
+                        channel.message_encoding, schema)
+                decoded = decode(record.data)
+            except BagError:
+                raise
+            except _read_errors() as exc:
+                raise _read_error(file, exc) from exc
+            yield BagMessage(channel.topic, record.log_time, record.publish_time, decoded)
 
 
 def bag_topics(path) -> Dict[str, str]:
-    """topic -> type name of every channel in the bag's file(s)."""
+    """topic -> type name of every channel in the bag's file(s) (from the summary).
+
+    :raises BagError: as :func:`iter_bag` without ``allow_truncated``
+    """
     from mcap.reader import make_reader
 
     out = {}
     for file in mcap_files(path):
         _check_magic(file)
-        with open(file, 'rb') as stream:
-            try:
+        try:
+            with open(file, 'rb') as stream:
                 summary = make_reader(stream).get_summary()
-            except _read_errors() as exc:
-                raise BagError(f'cannot read {file}: {type(exc).__name__}: {exc}') from exc
-            if summary is None:
-                raise BagError(f'{file} has no summary section')
-            for channel in summary.channels.values():
-                schema = summary.schemas.get(channel.schema_id)
-                out[channel.topic] = schema.name if schema is not None else ''
+        except _read_errors() as exc:
+            raise _read_error(file, exc) from exc
+        if summary is None:
+            raise BagError(f'{file} has no summary section')
+        for channel in summary.channels.values():
+            schema = summary.schemas.get(channel.schema_id)
+            _check_ros2_channel(file, schema, channel)
+            out[channel.topic] = schema.name
     return out
 
 
@@ -575,3 +902,26 @@ def read_bag(path, topics: Optional[Iterable[str]] = None, *,
     for m in iter_bag(path, wanted, allow_truncated=allow_truncated):
         out.setdefault(m.topic, []).append((m.log_time_ns, m.publish_time_ns, m.msg))
     return out
+
+
+def iter_metadata(path, *, allow_truncated: bool = False) -> Iterator[Tuple[str, Dict[str, str]]]:
+    """(name, {key: value}) of every MCAP metadata record in the bag's file(s), in file order.
+
+    :raises BagError: as :func:`iter_bag`
+    """
+    from mcap.reader import make_reader
+    from mcap.records import Metadata
+
+    for file in mcap_files(path):
+        if not check_mcap_file(file):
+            if not allow_truncated:
+                _check_magic(file)
+            records = [m for m in scan_mcap(file) if isinstance(m, Metadata)]
+        else:
+            try:
+                with open(file, 'rb') as stream:
+                    records = list(make_reader(stream).iter_metadata())
+            except _read_errors() as exc:
+                raise _read_error(file, exc) from exc
+        for record in records:
+            yield record.name, dict(record.metadata)

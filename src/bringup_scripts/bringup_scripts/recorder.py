@@ -11,17 +11,25 @@ and every message's CDR bytes are written exactly as received; log_time is the n
 registered at its first message, with the offered QoS profiles and the type hash of the
 publishers discovered then (``get_publishers_info_by_topic``); topics that never got a message
 are registered at close with the subscription's QoS and the hash from the installed type
-description. SIGINT or SIGTERM: stop, deliver what is queued, close the bag, exit 0.
+description. SIGINT, SIGTERM or SIGHUP: stop, deliver what is queued, close the bag (summary,
+footer, the ``rosbag2`` metadata record, metadata.yaml), exit 0.
+
+Crash safety: every ``--flush-period`` (default 0.5 s, wall time, also with no message at all) the
+chunk in progress is closed and written to the OS, and a background thread fdatasyncs the file
+(``--no-fsync`` skips that). A SIGKILL therefore loses the messages received in the last flush
+period at most; a power loss at most that plus one fdatasync. ``sm_bag_recover`` turns what is
+left into a complete bag.
 
 Spinning: a loop of ``SingleThreadedExecutor.spin_once(timeout_sec=0.1)``. rclpy 7.1.6's
 EventsExecutor cannot be used: it raises ``SystemError: null argument to internal routine`` for
 any subscription callback that takes the MessageInfo (needed for the source timestamp). The
 callback takes the messages still queued on its subscription itself (~10 us each instead of
-~150 us through the executor). The bag is flushed to the OS every second.
+~150 us through the executor).
 """
 
 import argparse
 import os
+import shutil
 import signal
 import sys
 import threading
@@ -29,6 +37,8 @@ import time
 
 import rclpy
 from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.exceptions import InvalidTopicNameException
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -38,8 +48,10 @@ from rclpy.utilities import remove_ros_args
 
 from bringup_scripts import bag
 
-#: Seconds between flushes of the bag to the OS while recording (wall time).
-FLUSH_PERIOD = 1.0
+#: Seconds between flushes (chunk closed, written, fdatasync requested) while recording, wall
+#: time: what a SIGKILL can lose. Half a second keeps "at most the last second" with margin for a
+#: loaded machine; the CPU cost is not measurable (bench/bench_recorder.py).
+FLUSH_PERIOD = 0.5
 #: After a stop request: how long to keep delivering messages already received, at most.
 DRAIN_TIMEOUT = 2.0
 #: Seconds rclpy may take to shut down once the bag is closed; then the process just exits.
@@ -95,6 +107,14 @@ def build_parser():
                              'object whose values are stored as strings (non-strings JSON-encoded)')
     parser.add_argument('--depth', type=int, default=DEFAULT_DEPTH, metavar='N',
                         help=f'subscription history depth, keep_last (default {DEFAULT_DEPTH})')
+    parser.add_argument('--flush-period', type=float, default=FLUSH_PERIOD, metavar='S',
+                        help='seconds between flushes of the bag to disk: what a crash can lose '
+                             f'(default {FLUSH_PERIOD})')
+    parser.add_argument('--chunk-size', type=int, default=bag.DEFAULT_CHUNK_SIZE, metavar='BYTES',
+                        help=f'MCAP chunk size (default {bag.DEFAULT_CHUNK_SIZE})')
+    parser.add_argument('--no-fsync', dest='fsync', action='store_false',
+                        help='do not fdatasync after each flush (a power loss may then lose '
+                             'what the OS had not yet written)')
     return parser
 
 
@@ -203,11 +223,20 @@ def _summary(writer):
 
 
 def main(argv=None):
-    """Entry point of ``sm_record``; returns the exit code (0 after SIGINT/SIGTERM)."""
+    """Entry point of ``sm_record``; returns the exit code (0 after SIGINT/SIGTERM/SIGHUP)."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(remove_ros_args(['sm_record'] + argv)[1:])
+    parser = build_parser()
+    try:
+        own_args = remove_ros_args(['sm_record'] + argv)[1:]
+    except RCLError as exc:        # RCLInvalidROSArgsError
+        parser.error(' '.join(str(exc).split()))
+    args = parser.parse_args(own_args)
     if args.depth < 1:
-        build_parser().error('--depth must be at least 1')
+        parser.error('--depth must be at least 1')
+    if not args.flush_period > 0:
+        parser.error('--flush-period must be positive')
+    if args.chunk_size < 1:
+        parser.error('--chunk-size must be at least 1')
 
     stop = []
 
@@ -216,16 +245,19 @@ def main(argv=None):
 
     # Our own handlers: the flag is polled between spin_once calls, the bag is closed before
     # rclpy shuts down (a rare hang in shutdown then costs nothing).
-    previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, request_stop)
+                for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     context = rclpy.Context()
-    rclpy.init(args=['sm_record'] + argv, context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
     node = writer = executor = None
+    created = recording = False
     code = 0
     try:
+        rclpy.init(args=['sm_record'] + argv, context=context,
+                   signal_handler_options=SignalHandlerOptions.NO)
         for _name, type_name in args.topics:
             bag.message_class(type_name)     # fail before creating the bag directory
-        writer = bag.BagWriter(args.output)
+        created = not os.path.exists(args.output)
+        writer = bag.BagWriter(args.output, chunk_size=args.chunk_size, fsync=args.fsync)
         for name, values in args.metadata:
             writer.add_metadata(name, values)
         node = Recorder(writer, args.topics, args.depth, args.use_sim_time, context)
@@ -233,13 +265,18 @@ def main(argv=None):
         executor.add_node(node)
         print(f'sm_record: recording {len(node.topics)} topics to {args.output}',
               file=sys.stderr, flush=True)
-        next_flush = time.monotonic() + FLUSH_PERIOD
+        recording = True
+        period = args.flush_period
+        next_flush = time.monotonic() + period
         try:
             while not stop:
-                executor.spin_once(timeout_sec=SPIN_TIMEOUT)
-                if time.monotonic() >= next_flush:
+                # Wake up for the flush even when no message comes (low rates, silence).
+                executor.spin_once(
+                    timeout_sec=min(SPIN_TIMEOUT, max(0.0, next_flush - time.monotonic())))
+                now = time.monotonic()
+                if now >= next_flush:
                     writer.flush()
-                    next_flush = time.monotonic() + FLUSH_PERIOD
+                    next_flush = now + period
             # Deliver what already arrived: spin until a whole timeout passes with no message.
             deadline = time.monotonic() + DRAIN_TIMEOUT
             idle = 0
@@ -254,9 +291,23 @@ def main(argv=None):
     except bag.BagError as exc:
         print(f'sm_record: error: {exc}', file=sys.stderr, flush=True)
         code = 1
+    except OSError as exc:           # e.g. the disk is full: keep what is written, say so
+        print(f'sm_record: error: writing {args.output}: {exc.strerror or exc}',
+              file=sys.stderr, flush=True)
+        code = 1
+    except (RCLError, InvalidTopicNameException) as exc:    # e.g. a bad topic name
+        print(f'sm_record: error: {" ".join(str(exc).split())}', file=sys.stderr, flush=True)
+        code = 1
     finally:
         if writer is not None and not writer.closed:
-            writer.close()
+            try:
+                writer.close()
+            except (OSError, bag.BagError) as exc:
+                print(f'sm_record: error: closing {args.output}: {exc}', file=sys.stderr,
+                      flush=True)
+                code = 1
+        if writer is not None and created and not recording:
+            shutil.rmtree(writer.bag_dir, ignore_errors=True)   # ours, empty: do not leave it
         # The bag is complete; rclpy's shutdown rarely hangs (~1 in 170 runs): do not wait.
         watchdog = threading.Timer(SHUTDOWN_TIMEOUT, os._exit, args=(code,))
         watchdog.daemon = True
