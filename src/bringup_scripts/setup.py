@@ -24,6 +24,7 @@ setup(
             'sm_paper = bringup_scripts.paper:main',
             'sm_record = bringup_scripts.recorder:main',
             'sm_analyze = bringup_scripts.analyze:main',
+            'sm_bag_recover = bringup_scripts.recover:main',
         ],
     },
 )
