@@ -10,26 +10,37 @@ from .paper import write_report
 from .trace import summarize
 
 
+def _error(message):
+    print(f'sm_analyze: error: {" ".join(str(message).split())}', file=sys.stderr)
+    return 1
+
+
 def main(argv=None):
-    parser = argparse.ArgumentParser(prog='sm_analyze', description=__doc__)
+    parser = argparse.ArgumentParser(prog='sm_analyze', description=__doc__,
+                                     epilog='A bag left by a killed recorder (truncated) must be '
+                                            'repaired with sm_bag_recover first.')
     parser.add_argument('bags', nargs='+', metavar='BAG', help='bag directory or .mcap file recorded by sm_paper')
     parser.add_argument('--out', default='out/analysis', help='output directory (default: %(default)s)')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     args = parser.parse_args(argv)
-    os.makedirs(args.out, exist_ok=True)
     results, traces = [], {}
     for bag in args.bags:
         try:
             config = run_config(bag)
             trace = trace_from_bag(bag, config)
         except BagError as exc:
-            print(f'sm_analyze: {exc}', file=sys.stderr)
-            return 1
+            return _error(exc)
+        except OSError as exc:
+            return _error(f'{bag}: {exc.strerror or exc}')
         summary = summarize(trace, config)
         summary['bag'] = bag
         results.append(summary)
         traces.setdefault(config.scenario, {})[config.case] = trace
-    write_report(results, traces, args.out, plots=not args.no_plots)
+    try:
+        os.makedirs(args.out, exist_ok=True)
+        write_report(results, traces, args.out, plots=not args.no_plots)
+    except OSError as exc:
+        return _error(f'cannot write {args.out}: {exc.strerror or exc}')
     return 0
 
 

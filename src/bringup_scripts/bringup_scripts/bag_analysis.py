@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 
-from .bag import BagError, iter_bag
+from .bag import BagError, bag_topics, iter_bag, iter_metadata
 from .scenarios import CaseConfig
 from .trace import Trace
 
@@ -18,24 +18,42 @@ _STATE = '/controller_state'
 
 
 def run_config(path):
-    """The :class:`CaseConfig` recorded in a bag's ``sm_speed_supervisor.run`` metadata record."""
-    from mcap.reader import make_reader
+    """The :class:`CaseConfig` recorded in a bag's ``sm_speed_supervisor.run`` metadata record.
 
-    from .bag import mcap_files
-    for file in mcap_files(path):
-        with open(file, 'rb') as stream:
+    :raises BagError: unreadable bag, no such record, or a record that is not a CaseConfig
+    """
+    for name, values in iter_metadata(path):
+        if name == RUN_METADATA:
             try:
-                for record in make_reader(stream).iter_metadata():
-                    if record.name == RUN_METADATA:
-                        values = json.loads(record.metadata['config'])
-                        values['path_start'] = tuple(values['path_start'])
-                        values['robot_start'] = tuple(values['robot_start'])
-                        return CaseConfig(**values)
-            except BagError:
-                raise
-            except Exception as exc:  # the mcap reader raises many kinds on a damaged file
-                raise BagError(f'cannot read metadata of {file}: {type(exc).__name__}: {exc}') from exc
+                config = json.loads(values['config'])
+                config['path_start'] = tuple(config['path_start'])
+                config['robot_start'] = tuple(config['robot_start'])
+                return CaseConfig(**config)
+            except (KeyError, TypeError, ValueError) as exc:
+                raise BagError(f'bag {path}: the {RUN_METADATA!r} metadata record is not a run '
+                               f'configuration: {type(exc).__name__}: {exc}') from None
     raise BagError(f'bag {path} has no {RUN_METADATA!r} metadata record: not recorded by sm_paper')
+
+
+#: Types trace_from_bag expects (a bag with others cannot be a run of this graph).
+TOPIC_TYPES = {
+    '/joint_states': 'sensor_msgs/msg/JointState',
+    '/joint_speed_desired': 'sensor_msgs/msg/JointState',
+    '/joint_speed_saturated': 'sensor_msgs/msg/JointState',
+    _STATE: 'sensor_msgs/msg/JointState',
+    '/supervisor_state': 'sensor_msgs/msg/JointState',
+}
+#: controller_state.position: lambda, lambda_dot, f_dir, |det J|, p_ref (6), error (6).
+_STATE_LENGTH = 16
+
+
+def check_topic_types(path):
+    """Raise BagError if a topic trace_from_bag reads has another type in the bag."""
+    types = bag_topics(path)
+    for topic, expected in TOPIC_TYPES.items():
+        found = types.get(topic)
+        if found is not None and found != expected:
+            raise BagError(f'bag {path}: topic {topic} has type {found}, expected {expected}')
 
 
 def _stamp(msg):
@@ -48,7 +66,8 @@ def trace_from_bag(path, config=None, strict=True):
     ``strict``: every sample must be complete (lock-step); otherwise incomplete ones are skipped.
     """
     config = run_config(path) if config is None else config
-    topics = ['/joint_states', '/joint_speed_desired', '/joint_speed_saturated', _STATE, '/supervisor_state']
+    check_topic_types(path)
+    topics = list(TOPIC_TYPES)
     by_topic = {t: {} for t in topics}
     for item in iter_bag(path, topics):
         by_topic[item.topic][_stamp(item.msg)] = item.msg
@@ -74,6 +93,10 @@ def trace_from_bag(path, config=None, strict=True):
             skipped += 1
             continue
         values = np.asarray(states[stamp].position, dtype=float)
+        if len(values) != _STATE_LENGTH or not (len(q) == len(q_dot_d) == len(q_dot_ds) > 0):
+            raise BagError(f'bag {path}: sample at t={stamp} ns has {len(values)} controller_state '
+                           f'values (expected {_STATE_LENGTH}) and {len(q)}/{len(q_dot_d)}/'
+                           f'{len(q_dot_ds)} joint values: not a run of this graph')
         n = len(q)
         c['t'].append((stamp - stamps[0]) / 1e9)
         c['lam'].append(values[0])
