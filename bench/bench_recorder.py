@@ -182,10 +182,13 @@ def record_once(tmp, domain_id, rate, samples, extra, idle_s):
         rec.wait(30)
         busy = (c2 - c1) - idle_rate * (t2 - t1)
         messages = sum(sent['sent'].values())
-        got = sum(len(v) for v in bag.read_bag(work / 'bag').values())
+        got = {t: len(v) for t, v in bag.read_bag(work / 'bag').items()}
+        complete = got == sent['sent']
+        if not complete:
+            print(f'bench_recorder: recorded {got}, sent {sent["sent"]} (acked: {sent["acked"]}); '
+                  f'recorder log: {(work / "rec.log").read_text()!r}', file=sys.stderr)
         active = sent['elapsed_s']
-        return busy / messages / 1e3, busy / 1e9 / active, messages, got == messages, \
-            idle_rate / 1e9
+        return busy / messages / 1e3, busy / 1e9 / active, messages, complete, idle_rate / 1e9
     finally:
         for p in (pub, rec):
             if p is not None and p.poll() is None:
@@ -234,11 +237,13 @@ def main(argv=None):
     quick = args.quick
     with tempfile.TemporaryDirectory(prefix='bench_recorder_') as tmp:
         t0 = time.perf_counter()
-        for title, text in (
-                writer_table(tmp, 5000 if quick else 20000, 3 if quick else 7),
-                flush_table(tmp, 1.0 if quick else 3.0, 1 if quick else 3),
-                process_table(tmp, args.domain_id, int(args.rate),
-                              int(args.rate * (3 if quick else 6)), 1 if quick else 3, quick)):
+        for make in (
+                lambda: writer_table(tmp, 5000 if quick else 20000, 3 if quick else 7),
+                lambda: flush_table(tmp, 1.0 if quick else 3.0, 1 if quick else 3),
+                lambda: process_table(tmp, args.domain_id, int(args.rate),
+                                      int(args.rate * (3 if quick else 6)), 1 if quick else 3,
+                                      quick)):
+            title, text = make()
             print(f'\n{title}\n\n{text}', flush=True)
         print(f'\nbench_recorder: {time.perf_counter() - t0:.1f} s')
     return 0

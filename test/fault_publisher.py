@@ -6,7 +6,8 @@ has ``position[0] == i`` (a sequence counter) and ``header.stamp`` = wall time w
 publishes, per tick, one message on each of the graph's eight recorded topics (what one lock-step
 sample produces), under the node namespace.
 
-It waits until every publisher has ``--wait-subscribers`` subscriptions, publishes ``--count``
+It waits until every publisher has ``--wait-subscribers`` subscriptions (then ``--settle`` s,
+as the graph's start barrier does), publishes ``--count``
 ticks (0: until SIGINT/SIGTERM), waits until everything is acknowledged, then writes
 ``{"sent": {topic: n}, "first_stamp_ns": ..., "last_stamp_ns": ...}`` as JSON to ``--report``
 and stdout, and exits 0. Not a test module (pytest collects only test_*.py).
@@ -34,6 +35,9 @@ def main(argv=None):
     parser.add_argument('--wait-subscribers', type=int, default=1)
     parser.add_argument('--report', required=True)
     parser.add_argument('--ack-timeout', type=float, default=10.0)
+    parser.add_argument('--settle', type=float, default=0.5,
+                        help='seconds to wait after the subscribers matched (both sides of a '
+                             'DDS match are not complete at the same moment)')
     args = parser.parse_args(argv)
 
     stop = []
@@ -99,6 +103,7 @@ def main(argv=None):
             print('fault_publisher: error: no subscriber within 60 s', file=sys.stderr)
             return 1
         time.sleep(0.01)
+    time.sleep(args.settle)
 
     sent = {node.resolve_topic_name(t): 0 for t in pubs}
     slow_name = node.resolve_topic_name(args.slow_topic) if slow else None
