@@ -71,10 +71,12 @@ class Recovery:
                 out.append(f'{r.path}: no damage found (complete file, {r.size} bytes)')
             else:
                 lost = r.size - r.damage_offset
-                out.append(f'{r.path}: damage starts at byte {r.damage_offset} of {r.size}: '
-                           f'{r.damage}; {lost} bytes from there on are not recovered'
-                           + (f' except later chunks ({r.bad_chunks} bad chunk(s) skipped)'
-                              if r.bad_chunks else ''))
+                line = f'{r.path}: damage starts at byte {r.damage_offset} of {r.size}: {r.damage}'
+                if r.bad_chunks:
+                    line += f'; {r.bad_chunks} bad chunk(s) skipped, the records after them kept'
+                elif lost:
+                    line += f'; the {lost} bytes from there on are not recovered'
+                out.append(line)
             if f.messages:
                 out.append(f'{r.path}: {f.messages} messages recovered, log time '
                            f'{f.first_log_ns / 1e9:.3f} s .. {f.last_log_ns / 1e9:.3f} s')
