@@ -650,7 +650,7 @@ class ScanReport:
         self.damage = ''
         self.bad_chunks = 0
         self.chunks = 0
-        self.end_offset = 0          # bytes read as valid records
+        self.end_offset = 0          # end of the last good record before the first damage
 
     def damaged(self, offset: int, what: str) -> None:
         if self.damage_offset is None:
@@ -775,7 +775,8 @@ def scan_mcap(path, report: Optional[ScanReport] = None) -> Iterator[object]:
                     report.bad_chunks += 1
                     report.damaged(start, f'bad chunk: {type(exc).__name__}: {_one_line(exc)}')
                     continue
-                report.end_offset = pos if report.damage_offset is None else report.end_offset
+                if report.damage_offset is None:
+                    report.end_offset = pos
                 yield from inner
                 continue
             if report.damage_offset is None:

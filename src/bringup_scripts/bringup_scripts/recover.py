@@ -205,7 +205,7 @@ def recover(source, output=None, force: bool = False) -> Recovery:
     for file in files:
         result = FileResult(bag.ScanReport(file))
         _scan(file, result, topics)
-        if result.report.end_offset <= len(b'\x89MCAP0\r\n') and not result.messages:
+        if result.report.end_offset <= len(bag._MCAP_MAGIC) and not result.messages:
             raise BagError(f'{file}: nothing to recover ({result.report.damage or "no record"} '
                            f'at byte {result.report.damage_offset})')
         recovery.files.append(result)
