@@ -25,6 +25,7 @@ setup(
             'sm_record = bringup_scripts.recorder:main',
             'sm_analyze = bringup_scripts.analyze:main',
             'sm_replay = bringup_scripts.replay:main',
+            'sm_bag_recover = bringup_scripts.recover:main',
         ],
     },
 )
