@@ -25,10 +25,7 @@ def run_config(path):
     for name, values in iter_metadata(path):
         if name == RUN_METADATA:
             try:
-                config = json.loads(values['config'])
-                config['path_start'] = tuple(config['path_start'])
-                config['robot_start'] = tuple(config['robot_start'])
-                return CaseConfig(**config)
+                return CaseConfig.from_dict(json.loads(values['config']))
             except (KeyError, TypeError, ValueError) as exc:
                 raise BagError(f'bag {path}: the {RUN_METADATA!r} metadata record is not a run '
                                f'configuration: {type(exc).__name__}: {exc}') from None

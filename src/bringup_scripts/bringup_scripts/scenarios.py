@@ -44,6 +44,15 @@ class CaseConfig:
     def to_dict(self):
         return asdict(self)
 
+    @classmethod
+    def from_dict(cls, values):
+        """Inverse of :meth:`to_dict` after a JSON round trip (JSON turns tuples into lists)."""
+        values = dict(values)
+        for key in ('path_start', 'robot_start'):
+            values[key] = tuple(values[key])
+        values['path_waypoints'] = tuple(tuple(p) for p in values.get('path_waypoints', ()))
+        return cls(**values)
+
 
 def paper_case(scenario, case):
     """The configuration of §4.2 (``regular``) or §4.3 (``singular``), case 1..4."""
