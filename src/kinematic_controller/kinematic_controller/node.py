@@ -5,6 +5,14 @@ Lock-step: sample k is computed when ``joint_states`` stamped k*Ts has arrived a
 sample's joint-speed pair with the path speed of the next sample; sample 0 uses 0, i.e. f_SM(0) = 0).
 Real time: a wall-clock timer at ``sample_time`` uses the latest joint state and path speed.
 When lambda reaches its end the node logs it, flushes its publishers and exits with code 0.
+
+Inputs go through ``sm_speed_supervisor.validation`` (joint names, 6 finite positions within
+``position_limit``, increasing stamps; path speed finite in [0, ``path_speed_limit``]); rejections
+are counted per topic and reason in /diagnostics. Real time: joint_states older than
+``stale_timeout`` -> zero joint speed command (``joint_speed_saturated`` = 0, lambda held);
+path_speed older than ``stale_timeout`` -> lambda_dot = 0 (lambda held, the position loop keeps
+the robot on the path). Lock-step: a wait longer than ``lockstep_stale_timeout`` (steady clock) is
+reported stale; nothing moves meanwhile (the simulator advances only on a command).
 """
 
 import math
@@ -13,13 +21,14 @@ from collections import deque
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from puma_sim import kinematics
-from sm_speed_supervisor import ros_io
+from sm_speed_supervisor import ros_io, validation
 
 from .control import SATURATION_MODES, KinematicController, Saturation
 from .path import ORIENTATIONS, HelixPath
@@ -45,39 +54,73 @@ PARAMETERS = [
                  "'constant': constant_path_speed (cases 1-3)", read_only=True),
     ros_io.Param('constant_path_speed', 2.0 * math.pi / 5.0, 'lambda_dot when path_speed_source is constant, 1/s',
                  float_range=(0.0, 1e3), read_only=True),
+    ros_io.Param('joint_names', list(kinematics.JOINT_NAMES), 'names joint_states must carry (in order); '
+                 'also the names of the joint speed outputs', read_only=True),
+    ros_io.Param('position_limit', 1e3, 'joint_states with a |position| above this (rad) are rejected as absurd',
+                 float_range=(1e-6, 1e300)),
+    ros_io.Param('path_speed_limit', 1e3, 'path_speed outside [0, this] (1/s) is rejected (lambda held)',
+                 float_range=(1e-6, 1e300)),
+    ros_io.Param('stale_timeout', 0.01, 'realtime: joint_states older than this (s) -> zero joint speed command; '
+                 'path_speed older than this -> lambda held', float_range=(1e-4, 60.0)),
+    ros_io.Param('lockstep_stale_timeout', 1.0, 'lockstep: waiting longer than this (wall clock, s) for an input '
+                 'is reported stale in /diagnostics', float_range=(1e-3, 3600.0)),
+    ros_io.Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', float_range=(0.01, 60.0),
+                 read_only=True),
 ]
+LIVE = ('position_limit', 'path_speed_limit', 'stale_timeout', 'lockstep_stale_timeout')
 TOPICS = [('sub', 'joint_states', 'sensor_msgs/msg/JointState (position)'),
           ('sub', 'path_speed', 'std_msgs/msg/Float64 (lambda_dot, 1/s)'),
           ('pub', 'joint_speed_desired', 'sensor_msgs/msg/JointState (velocity = q_dot_d)'),
           ('pub', 'joint_speed_saturated', 'sensor_msgs/msg/JointState (velocity = q_dot_ds)'),
-          ('pub', 'controller_state', 'sensor_msgs/msg/JointState (position = named values, see STATE_NAMES)')]
+          ('pub', 'controller_state', 'sensor_msgs/msg/JointState (position = named values, see STATE_NAMES)'),
+          ('pub', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')]
 #: Layout of controller_state's position vector.
 STATE_NAMES = (['lambda', 'lambda_dot', 'f_dir', 'abs_det']
                + [f'{c}_ref' for c in ('x', 'y', 'z', 'alpha', 'beta', 'gamma')]
                + [f'e_{c}' for c in ('x', 'y', 'z', 'alpha', 'beta', 'gamma')])
 
 
+def check_node_parameters(p):
+    """The controller's own parameter rules (the cores check the rest); raises ValueError saying what is allowed."""
+    for key, allowed in (('mode', ros_io.MODES), ('path_speed_source', ('topic', 'constant')),
+                         ('saturation', SATURATION_MODES), ('path_orientation', ORIENTATIONS)):
+        if p[key] not in allowed:
+            raise ValueError(f'{key} must be one of {allowed}, got {p[key]!r}')
+    for name in ('sample_time', 'lambda_end', 'eps') + LIVE:
+        validation.check_positive(name, p[name])
+    for name in ('gain', 'constant_path_speed'):
+        validation.check_positive(name, p[name], strict=False)
+    validation.check_names('joint_names', p['joint_names'], kinematics.N_JOINTS)
+    if len(p['joint_speed_max']) != kinematics.N_JOINTS:
+        raise ValueError(f'joint_speed_max needs {kinematics.N_JOINTS} values (one per joint, > 0), '
+                         f'got {list(p["joint_speed_max"])}')
+    if list(p['joint_speed_min']) != [0.0] and len(p['joint_speed_min']) != kinematics.N_JOINTS:
+        raise ValueError(f'joint_speed_min needs {kinematics.N_JOINTS} values (one per joint, < 0) or [0.0], '
+                         f'got {list(p["joint_speed_min"])}')
+
+
 class KinematicControllerNode(Node):
     def __init__(self):
         super().__init__('kinematic_controller')
         p = ros_io.declare_all(self, PARAMETERS)
-        for key, allowed in (('mode', ros_io.MODES), ('path_speed_source', ('topic', 'constant'))):
-            if p[key] not in allowed:
-                raise ValueError(f'{key} must be one of {allowed}, got {p[key]!r}')
+        check_node_parameters(p)
         self.mode = p['mode']
         q_dot_max = np.array(p['joint_speed_max'], dtype=float)
         q_dot_min = None if list(p['joint_speed_min']) == [0.0] else p['joint_speed_min']
         saturation = Saturation(p['saturation'], q_dot_max, q_dot_min)
-        if saturation.q_dot_max.size != kinematics.N_JOINTS:
-            raise ValueError(f'joint_speed_max needs {kinematics.N_JOINTS} values, got {q_dot_max.tolist()}')
         path = HelixPath(p['path_start'], p['path_orientation'], lambda_end=p['lambda_end'])
         self.core = KinematicController(path, kinematics, saturation, p['sample_time'], gain=p['gain'], eps=p['eps'])
         self.use_topic = p['path_speed_source'] == 'topic'
         self.constant_speed = p['constant_path_speed']
+        self.joint_names = list(p['joint_names'])
+        self.params = p
+        self.live = {k: p[k] for k in LIVE}
+        self.add_on_set_parameters_callback(self.on_set_parameters)
 
         self.desired_pub = self.create_publisher(JointState, 'joint_speed_desired', ros_io.STREAM_QOS)
         self.saturated_pub = self.create_publisher(JointState, 'joint_speed_saturated', ros_io.STREAM_QOS)
         self.state_pub = self.create_publisher(JointState, 'controller_state', ros_io.STREAM_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', ros_io.DIAGNOSTICS_QOS)
         self.create_subscription(JointState, 'joint_states', self.on_joint_states, ros_io.STREAM_QOS)
         if self.use_topic:
             self.create_subscription(Float64, 'path_speed', self.on_path_speed, ros_io.STREAM_QOS)
@@ -85,34 +128,74 @@ class KinematicControllerNode(Node):
         self.path_speeds = deque()      # lockstep: path speeds not yet used, in arrival order
         self.latest_state = None        # realtime
         self.latest_speed = 0.0         # realtime / sample 0
+        self.last_state_stamp = None
         self.samples = 0
         self.done = False
-        self.rejected = 0
+        self.monitor = validation.InputMonitor(self.get_logger().warning)
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.state_fresh = validation.Freshness(0)
+        self.speed_fresh = validation.Freshness(0)
+        self.progress = validation.Freshness(0)  # lockstep: last sample computed
+        self.set_timeouts()
+        self.stale = ''                  # '' or the stale input's name
+        self.stale_events = 0
+        self.zero_commands = 0
+        self.create_timer(p['diagnostics_period'], self.publish_diagnostics, clock=self.steady)
         if self.mode == 'realtime':
-            self.steady = Clock(clock_type=ClockType.STEADY_TIME)
             self.create_timer(p['sample_time'], self.on_tick, clock=self.steady)
+        else:
+            self.create_timer(min(0.1, p['lockstep_stale_timeout'] / 4.0), self.check_lockstep_stale,
+                              clock=self.steady)
         self.get_logger().info(f'{self.mode}, saturation {p["saturation"]}, path speed from '
                                f'{"path_speed" if self.use_topic else f"constant {self.constant_speed}"}')
 
+    @property
+    def rejected(self):
+        return self.monitor.total
+
+    def now_ns(self):
+        return self.steady.now().nanoseconds
+
+    def set_timeouts(self):
+        timeout = ros_io.seconds_to_ns(self.live['stale_timeout'])
+        self.state_fresh.timeout_ns = self.speed_fresh.timeout_ns = timeout
+        self.progress.timeout_ns = ros_io.seconds_to_ns(self.live['lockstep_stale_timeout'])
+
+    def on_set_parameters(self, params):
+        values = ros_io.changed_values(self.live, params)
+        try:
+            for name in LIVE:
+                validation.check_positive(name, values[name])
+        except ValueError as exc:
+            return ros_io.reject(str(exc))
+        self.live = {k: float(values[k]) for k in LIVE}
+        self.set_timeouts()
+        return ros_io.ACCEPT
+
     def on_joint_states(self, msg):
+        stamp_ns = ros_io.stamp_to_ns(msg.header.stamp)
+        rejection = validation.check_vector(msg.position, msg.name, stamp_ns, field='position',
+                                            expected_names=self.joint_names, bound=self.live['position_limit'],
+                                            last_stamp_ns=self.last_state_stamp)
+        if rejection is not None:
+            self.monitor.reject('joint_states', rejection)
+            return
+        self.last_state_stamp = stamp_ns
+        self.state_fresh.touch(self.now_ns())
         q = np.asarray(msg.position, dtype=float)
-        if q.shape != (kinematics.N_JOINTS,) or not np.all(np.isfinite(q)):
-            self.rejected += 1
-            self.get_logger().warning(f'joint_states rejected: need {kinematics.N_JOINTS} finite positions, '
-                                      f'got {list(msg.position)}', throttle_duration_sec=1.0)
-            return
         if self.mode == 'realtime':
-            self.latest_state = (ros_io.stamp_to_ns(msg.header.stamp), q)
+            self.latest_state = (stamp_ns, q)
             return
-        self.pending_state = (ros_io.stamp_to_ns(msg.header.stamp), q)
+        self.pending_state = (stamp_ns, q)
         self.try_step()
 
     def on_path_speed(self, msg):
-        value = float(msg.data)
-        if not math.isfinite(value) or value < 0.0:
-            self.rejected += 1
-            self.get_logger().warning(f'path_speed {value} rejected: must be finite and >= 0', throttle_duration_sec=1.0)
+        value = msg.data
+        rejection = validation.check_scalar(value, name='lambda_dot', low=0.0, high=self.live['path_speed_limit'])
+        if rejection is not None:
+            self.monitor.reject('path_speed', rejection)
             value = 0.0  # keep the sample count aligned, hold the path
+        self.speed_fresh.touch(self.now_ns())
         if self.mode == 'realtime':
             self.latest_speed = value
             return
@@ -134,11 +217,45 @@ class KinematicControllerNode(Node):
         self.pending_state = None
         self.step(stamp_ns, q, speed)
 
+    def set_stale(self, what):
+        """Record the stale input ('' when none); log the transitions."""
+        if what == self.stale:
+            return
+        if what:
+            self.stale_events += 1
+            self.get_logger().warning(f'{what} stale: ' + (
+                'zero joint speed command, lambda held' if what == 'joint_states' and self.mode == 'realtime' else
+                'lambda held (lambda_dot = 0)' if self.mode == 'realtime' else
+                'lock-step loop paused (nothing moves until it arrives)'))
+        else:
+            self.get_logger().info(f'{self.stale} is back')
+        self.stale = what
+
     def on_tick(self):
         if self.latest_state is None or self.done:
             return
-        speed = self.latest_speed if self.use_topic else self.constant_speed
+        now = self.now_ns()
+        if self.state_fresh.stale(now):
+            self.set_stale('joint_states')
+            self.zero_commands += 1
+            zero = np.zeros(kinematics.N_JOINTS)
+            self.saturated_pub.publish(ros_io.joint_state(now, self.joint_names, velocity=zero))
+            return
+        speed_stale = self.use_topic and self.speed_fresh.stale(now)
+        self.set_stale('path_speed' if speed_stale else '')
+        speed = (0.0 if speed_stale else self.latest_speed) if self.use_topic else self.constant_speed
         self.step(self.latest_state[0], self.latest_state[1], speed)
+
+    def check_lockstep_stale(self):
+        if self.done or self.samples == 0:
+            return
+        now = self.now_ns()
+        if not self.progress.stale(now):
+            self.set_stale('')
+        elif self.pending_state is None:
+            self.set_stale('joint_states')
+        else:
+            self.set_stale('path_speed')
 
     def step(self, stamp_ns, q, lambda_dot):
         if self.core.finished:
@@ -146,8 +263,9 @@ class KinematicControllerNode(Node):
             return
         out = self.core.step(q, lambda_dot)
         self.samples += 1
-        self.desired_pub.publish(ros_io.joint_state(stamp_ns, kinematics.JOINT_NAMES, velocity=out.q_dot_d))
-        self.saturated_pub.publish(ros_io.joint_state(stamp_ns, kinematics.JOINT_NAMES, velocity=out.q_dot_ds))
+        self.progress.touch(self.now_ns())
+        self.desired_pub.publish(ros_io.joint_state(stamp_ns, self.joint_names, velocity=out.q_dot_d))
+        self.saturated_pub.publish(ros_io.joint_state(stamp_ns, self.joint_names, velocity=out.q_dot_ds))
         values = np.concatenate([[out.lam, out.lambda_dot, out.f_dir, out.abs_det], out.p_ref, out.error])
         self.state_pub.publish(ros_io.joint_state(stamp_ns, STATE_NAMES, position=values))
 
@@ -156,6 +274,26 @@ class KinematicControllerNode(Node):
         for pub in (self.desired_pub, self.saturated_pub, self.state_pub):
             pub.wait_for_all_acked(Duration(seconds=2.0))
         self.done = True
+
+    def publish_diagnostics(self):
+        if self.done:
+            level, message = DiagnosticStatus.OK, 'done'
+        elif self.stale:
+            level, message = DiagnosticStatus.ERROR, f'stale {self.stale}'
+        elif self.samples == 0:
+            level, message = DiagnosticStatus.WARN, 'waiting for joint_states'
+        else:
+            level, message = DiagnosticStatus.OK, 'running'
+        now = self.now_ns()
+
+        def age(fresh):
+            a = fresh.age_ns(now)
+            return 'none' if a is None else f'{a / 1e9:.4f}'
+        values = [('samples', self.samples), ('lambda', self.core.lam), ('stale', self.stale or 'none'),
+                  ('stale_events', self.stale_events), ('zero_commands', self.zero_commands),
+                  ('joint_states_age_s', age(self.state_fresh)), ('path_speed_age_s', age(self.speed_fresh))]
+        self.diag_pub.publish(ros_io.diagnostics(self, 'kinematic controller', level, message,
+                                                 values + self.monitor.key_values()))
 
 
 HELP = ros_io.help_text('kinematic_controller', __doc__.strip().splitlines()[0], TOPICS, PARAMETERS)

@@ -6,19 +6,25 @@ sample's time advances the plant one sample and publishes ``/clock`` and ``joint
 next one. Nothing advances without a command, so the run is identical whatever the CPU load.
 Real time (mode ``realtime``): a wall-clock timer at ``sample_time`` integrates the latest command
 (zero once it is older than ``command_timeout``) and publishes ``joint_states``.
+
+Commands go through ``sm_speed_supervisor.validation`` (joint names, 6 finite speeds within
+``command_limit``, stamps: lock-step exactly the current sample's, real time not going back);
+rejections are counted per reason in /diagnostics. Lock-step: no command for
+``lockstep_stale_timeout`` (steady clock) is reported stale; the plant does not move meanwhile.
 """
 
 import math
 import sys
 
 import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState
 
-from sm_speed_supervisor import ros_io
+from sm_speed_supervisor import ros_io, validation
 
 from . import kinematics
 from .plant import KinematicPlant
@@ -42,11 +48,19 @@ PARAMETERS = [
                  'for discovery to finish on the other side', float_range=(0.0, 10.0), read_only=True),
     ros_io.Param('command_timeout', 0.01, 'realtime: a command older than this (s) is stale and the joints '
                  'stop', float_range=(1e-4, 10.0)),
+    ros_io.Param('command_limit', 1e6, 'commands with a |joint speed| above this (rad/s) are rejected as absurd',
+                 float_range=(1e-6, 1e300)),
+    ros_io.Param('lockstep_stale_timeout', 1.0, 'lockstep: no command for this long (wall clock, s) is reported '
+                 'stale in /diagnostics', float_range=(1e-3, 3600.0)),
+    ros_io.Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', float_range=(0.01, 60.0),
+                 read_only=True),
 ]
+LIVE = ('command_timeout', 'command_limit', 'lockstep_stale_timeout')
 TOPICS = [('sub', 'joint_speed_command', 'sensor_msgs/msg/JointState (velocity)'),
           ('pub', 'joint_states', 'sensor_msgs/msg/JointState (position, velocity)'),
           ('pub', 'ee_pose', 'geometry_msgs/msg/PoseStamped'),
-          ('pub', '/clock', 'rosgraph_msgs/msg/Clock (lockstep only)')]
+          ('pub', '/clock', 'rosgraph_msgs/msg/Clock (lockstep only)'),
+          ('pub', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')]
 
 
 def parse_barrier(entries):
@@ -85,9 +99,11 @@ class PumaSimNode(Node):
         if p['mode'] not in ros_io.MODES:
             raise ValueError(f"mode must be one of {ros_io.MODES}, got {p['mode']!r}")
         self.mode = p['mode']
+        validation.check_positive('sample_time', p['sample_time'])
+        for name in LIVE:
+            validation.check_positive(name, p[name])
+        validation.check_names('joint_names', p['joint_names'], kinematics.N_JOINTS)
         self.joint_names = list(p['joint_names'])
-        if len(self.joint_names) != kinematics.N_JOINTS:
-            raise ValueError(f'joint_names needs {kinematics.N_JOINTS} names, got {self.joint_names}')
         q0 = np.array(p['initial_joint_positions'], dtype=float)
         if q0.size == 1:
             q0 = kinematics.ikine(np.array(p['initial_pose'], dtype=float), p['ik_config'])
@@ -97,28 +113,67 @@ class PumaSimNode(Node):
         self.sample_ns = ros_io.seconds_to_ns(p['sample_time'])
         self.barrier = parse_barrier(p['start_barrier'])
         self.settle_time = p['start_settle_time']
-        self.command_timeout_ns = ros_io.seconds_to_ns(p['command_timeout'])
+        self.live = {k: p[k] for k in LIVE}
+        self.command_fresh = validation.Freshness(0)
+        self.set_timeouts()
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.monitor = validation.InputMonitor(self.get_logger().warning)
+        self.last_command_stamp = None
+        self.stale = False
+        self.stale_events = 0
 
         self.state_pub = self.create_publisher(JointState, 'joint_states', ros_io.STREAM_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, 'ee_pose', ros_io.STREAM_QOS)
         self.create_subscription(JointState, 'joint_speed_command', self.on_command, ros_io.STREAM_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', ros_io.DIAGNOSTICS_QOS)
         self.started = False
-        self.rejected = 0
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(p['diagnostics_period'], self.publish_diagnostics, clock=self.steady)
         if self.mode == 'lockstep':
             self.clock_pub = self.create_publisher(ClockMsg, '/clock', ros_io.CLOCK_QOS)
             self.barrier_since = None
             self.barrier_timer = self.create_timer(0.02, self.check_barrier, clock=self.steady)
+            self.create_timer(min(0.1, p['lockstep_stale_timeout'] / 4.0), self.check_lockstep_stale,
+                              clock=self.steady)
         else:
             self.last_command = np.zeros(kinematics.N_JOINTS)
-            self.last_command_ns = None
             self.create_timer(p['sample_time'], self.on_tick, clock=self.steady)
             self.started = True
             self.publish_state(self.now_ns())
         self.get_logger().info(f'{self.mode} at Ts={p["sample_time"]} s, q(0)={np.round(q0, 4).tolist()}')
 
+    @property
+    def rejected(self):
+        return self.monitor.total
+
     def now_ns(self):
         return self.steady.now().nanoseconds
+
+    def set_timeouts(self):
+        key = 'command_timeout' if self.mode == 'realtime' else 'lockstep_stale_timeout'
+        self.command_fresh.timeout_ns = ros_io.seconds_to_ns(self.live[key])
+
+    def on_set_parameters(self, params):
+        values = ros_io.changed_values(self.live, params)
+        try:
+            for name in LIVE:
+                validation.check_positive(name, values[name])
+        except ValueError as exc:
+            return ros_io.reject(str(exc))
+        self.live = {k: float(values[k]) for k in LIVE}
+        self.set_timeouts()
+        return ros_io.ACCEPT
+
+    def set_stale(self, stale):
+        if stale == self.stale:
+            return
+        self.stale = stale
+        if stale:
+            self.stale_events += 1
+            self.get_logger().warning('joint_speed_command stale: ' + (
+                'joints stopped (zero speed)' if self.mode == 'realtime' else 'plant holds (lock-step paused)'))
+        else:
+            self.get_logger().info('joint_speed_command is back')
 
     # lock-step -------------------------------------------------------------------------------
     def check_barrier(self):
@@ -153,34 +208,54 @@ class PumaSimNode(Node):
         self.pose_pub.publish(pose)
 
     def on_command(self, msg):
-        velocity = np.asarray(msg.velocity, dtype=float)
-        if velocity.shape != (kinematics.N_JOINTS,) or not np.all(np.isfinite(velocity)):
-            self.rejected += 1
-            self.get_logger().warning(f'joint_speed_command rejected: need {kinematics.N_JOINTS} finite velocities, '
-                                      f'got {list(msg.velocity)}', throttle_duration_sec=1.0)
+        if self.mode == 'lockstep' and not self.started:
             return
+        stamp_ns = ros_io.stamp_to_ns(msg.header.stamp)
+        expected_ns = self.plant.step_count * self.sample_ns if self.mode == 'lockstep' else None
+        rejection = validation.check_vector(msg.velocity, msg.name, stamp_ns, expected_names=self.joint_names,
+                                            bound=self.live['command_limit'], last_stamp_ns=self.last_command_stamp,
+                                            allow_repeat=self.mode == 'realtime', expected_stamp_ns=expected_ns)
+        if rejection is not None:
+            self.monitor.reject('joint_speed_command', rejection)
+            return
+        self.last_command_stamp = stamp_ns
+        self.command_fresh.touch(self.now_ns())
+        velocity = np.asarray(msg.velocity, dtype=float)
         if self.mode == 'realtime':
             self.last_command = velocity
-            self.last_command_ns = self.now_ns()
             return
-        if not self.started:
-            return
-        expected_ns = self.plant.step_count * self.sample_ns
-        stamp_ns = ros_io.stamp_to_ns(msg.header.stamp)
-        if stamp_ns != expected_ns:
-            self.rejected += 1
-            self.get_logger().warning(f'joint_speed_command for t={stamp_ns} ns ignored: waiting for t={expected_ns} ns',
-                                      throttle_duration_sec=1.0)
-            return
+        self.set_stale(False)
         self.plant.step(velocity)
         self.publish_step()
+
+    def check_lockstep_stale(self):
+        if self.started and self.command_fresh.stale(self.now_ns()):
+            self.set_stale(True)
 
     # real time -------------------------------------------------------------------------------
     def on_tick(self):
         now = self.now_ns()
-        fresh = self.last_command_ns is not None and now - self.last_command_ns <= self.command_timeout_ns
+        # Before the first command, and once the last one is older than command_timeout: stand still.
+        fresh = self.command_fresh.last_ns is not None and not self.command_fresh.stale(now)
+        self.set_stale(self.command_fresh.last_ns is not None and not fresh)
         self.plant.step(self.last_command if fresh else np.zeros(kinematics.N_JOINTS))
         self.publish_state(now)
+
+    def publish_diagnostics(self):
+        if not self.started:
+            level, message = DiagnosticStatus.WARN, 'waiting for the start barrier'
+        elif self.stale:
+            level, message = DiagnosticStatus.ERROR, 'stale command: ' + (
+                'joints stopped' if self.mode == 'realtime' else 'plant holds')
+        elif self.command_fresh.last_ns is None:
+            level, message = DiagnosticStatus.WARN, 'waiting for joint_speed_command'
+        else:
+            level, message = DiagnosticStatus.OK, 'running'
+        age = self.command_fresh.age_ns(self.now_ns())
+        values = [('steps', self.plant.step_count), ('sim_time_s', self.plant.time), ('stale', self.stale),
+                  ('stale_events', self.stale_events),
+                  ('command_age_s', 'none' if age is None else f'{age / 1e9:.4f}')]
+        self.diag_pub.publish(ros_io.diagnostics(self, 'puma_sim', level, message, values + self.monitor.key_values()))
 
 
 HELP = ros_io.help_text('puma_sim', __doc__.strip().splitlines()[0], TOPICS, PARAMETERS)

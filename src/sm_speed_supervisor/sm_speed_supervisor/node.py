@@ -6,19 +6,25 @@ conditioned path speed ``path_speed`` = f_SM * lambda_dot_d for the controller's
 Lock-step: one ``path_speed`` per pair, as soon as the pair is complete. Real time: a wall-clock
 timer at ``sample_time`` publishes the latest value and, when no pair arrived for
 ``stale_timeout``, drives the path speed to 0 and restarts f_SM from 0 when pairs return.
+
+Every input goes through ``validation.check_vector`` (names, lengths, finite, ``input_limit``,
+strictly increasing stamps); a rejected message is counted per topic and reason in /diagnostics
+and logged at most once a second per (topic, reason). In lock-step a pause of the loop longer than
+``lockstep_stale_timeout`` (steady clock) is reported as stale; nothing is published for it (one
+answer per pair is the protocol) and f_SM is kept, because sim time did not move either.
 """
 
 import math
 import sys
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from . import ros_io
+from . import ros_io, validation
 from .supervisor import DEFAULT_SIGMA_TOLERANCE, SlidingModeSupervisor, check_parameters
 
 PARAMETERS = [
@@ -30,8 +36,14 @@ PARAMETERS = [
     ros_io.Param('lambda_dot_d', 5.0, 'desired path speed lambda_dot_d, 1/s (> 0)', float_range=(1e-9, 1e6)),
     ros_io.Param('sigma_tolerance', DEFAULT_SIGMA_TOLERANCE, "what counts as sigma = 0 in eq. (17), rad/s",
                  float_range=(0.0, 1e3)),
-    ros_io.Param('stale_timeout', 0.01, 'realtime: no pair for this long (s) is stale: path speed 0',
-                 float_range=(1e-4, 60.0)),
+    ros_io.Param('stale_timeout', 0.01, 'realtime: no pair for this long (s) is stale: path speed 0, f_SM '
+                 'restarts from 0 when pairs return', float_range=(1e-4, 60.0)),
+    ros_io.Param('lockstep_stale_timeout', 1.0, 'lockstep: no pair for this long (wall clock, s) is reported '
+                 'stale in /diagnostics (the loop is paused, nothing moves)', float_range=(1e-3, 3600.0)),
+    ros_io.Param('joint_names', [''], "joint names both inputs must carry, in order; [''] means: those of the "
+                 'first accepted pair', read_only=True),
+    ros_io.Param('input_limit', 1e6, 'inputs with a |joint speed| above this (rad/s) are rejected as absurd',
+                 float_range=(1e-6, 1e300)),
     ros_io.Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', float_range=(0.01, 60.0),
                  read_only=True),
 ]
@@ -40,8 +52,18 @@ TOPICS = [('sub', 'joint_speed_desired', 'sensor_msgs/msg/JointState (velocity =
           ('pub', 'path_speed', 'std_msgs/msg/Float64 (lambda_dot, 1/s)'),
           ('pub', 'supervisor_state', 'sensor_msgs/msg/JointState (position = f_sm, u, lambda_dot, sigma/<joint>...)'),
           ('pub', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')]
+INPUTS = ('joint_speed_desired', 'joint_speed_saturated')
 # Pairs waiting for their other half are dropped beyond this many distinct stamps.
 MAX_PENDING = 64
+#: Live-changeable parameters and the node attribute holding each.
+LIVE = ('a_f', 'lambda_dot_d', 'sigma_tolerance', 'stale_timeout', 'lockstep_stale_timeout', 'input_limit')
+
+
+def check_node_parameters(values, sample_time):
+    """Every supervisor parameter (the core's through ``check_parameters``); raises ValueError saying what is allowed."""
+    check_parameters(values['a_f'], sample_time, values['lambda_dot_d'], values['sigma_tolerance'])
+    for name in ('stale_timeout', 'lockstep_stale_timeout', 'input_limit'):
+        validation.check_positive(name, values[name])
 
 
 class SupervisorNode(Node):
@@ -51,62 +73,74 @@ class SupervisorNode(Node):
         if p['mode'] not in ros_io.MODES:
             raise ValueError(f"mode must be one of {ros_io.MODES}, got {p['mode']!r}")
         self.mode = p['mode']
+        check_node_parameters(p, p['sample_time'])
         self.core = SlidingModeSupervisor(p['a_f'], p['sample_time'], p['lambda_dot_d'], p['sigma_tolerance'])
-        self.stale_timeout_ns = ros_io.seconds_to_ns(p['stale_timeout'])
+        names = [n for n in p['joint_names'] if n]
+        if names:
+            validation.check_names('joint_names', names)
+        self.joint_names = names or None  # None: learnt from the first accepted pair
+        self.live = {k: p[k] for k in ('stale_timeout', 'lockstep_stale_timeout', 'input_limit')}
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
         self.speed_pub = self.create_publisher(Float64, 'path_speed', ros_io.STREAM_QOS)
         self.state_pub = self.create_publisher(JointState, 'supervisor_state', ros_io.STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', ros_io.DIAGNOSTICS_QOS)
-        self.create_subscription(JointState, 'joint_speed_desired', lambda m: self.on_input(m, 0), ros_io.STREAM_QOS)
-        self.create_subscription(JointState, 'joint_speed_saturated', lambda m: self.on_input(m, 1), ros_io.STREAM_QOS)
+        self.create_subscription(JointState, INPUTS[0], lambda m: self.on_input(m, 0), ros_io.STREAM_QOS)
+        self.create_subscription(JointState, INPUTS[1], lambda m: self.on_input(m, 1), ros_io.STREAM_QOS)
         self.pending = {}           # stamp_ns -> [msg_desired, msg_saturated]
-        self.last_stamp_ns = None
+        self.last_stamp_ns = None   # last paired stamp
+        self.last_input_stamp = [None, None]  # last accepted stamp per input
         self.state_names = None
         self.pairs = 0
-        self.rejected = 0
+        self.monitor = validation.InputMonitor(self.get_logger().warning)
         self.sliding_pairs = 0      # pairs with u = 0 since the last diagnostics
         self.window_pairs = 0
         self.stale = False
+        self.stale_events = 0
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.last_pair_ns = self.steady.now().nanoseconds
+        self.freshness = validation.Freshness(self.stale_timeout_ns())
         self.create_timer(p['diagnostics_period'], self.publish_diagnostics, clock=self.steady)
         if self.mode == 'realtime':
             self.create_timer(p['sample_time'], self.on_tick, clock=self.steady)
+        else:  # lock-step: only watch (and report); the loop is paused, nothing to drive
+            self.create_timer(min(0.1, p['lockstep_stale_timeout'] / 4.0), self.check_stale, clock=self.steady)
+
+    @property
+    def rejected(self):
+        return self.monitor.total
+
+    def stale_timeout_ns(self):
+        key = 'stale_timeout' if self.mode == 'realtime' else 'lockstep_stale_timeout'
+        return ros_io.seconds_to_ns(self.live[key])
 
     def on_set_parameters(self, params):
-        values = {'a_f': self.core.a_f, 'lambda_dot_d': self.core.lambda_dot_d,
-                  'sigma_tolerance': self.core.sigma_tolerance, 'stale_timeout': self.stale_timeout_ns / 1e9}
-        for param in params:
-            if param.name in values:
-                values[param.name] = param.value
+        current = dict(self.live, a_f=self.core.a_f, lambda_dot_d=self.core.lambda_dot_d,
+                       sigma_tolerance=self.core.sigma_tolerance)
+        values = ros_io.changed_values(current, params)
         try:
-            check_parameters(values['a_f'], self.core.sample_time, values['lambda_dot_d'], values['sigma_tolerance'])
+            check_node_parameters(values, self.core.sample_time)
         except ValueError as exc:
             return ros_io.reject(str(exc))
         self.core.a_f = float(values['a_f'])
         self.core.lambda_dot_d = float(values['lambda_dot_d'])
         self.core.sigma_tolerance = float(values['sigma_tolerance'])
-        self.stale_timeout_ns = ros_io.seconds_to_ns(values['stale_timeout'])
+        self.live = {k: float(values[k]) for k in self.live}
+        self.freshness.timeout_ns = self.stale_timeout_ns()
         return ros_io.ACCEPT
 
-    def reject_input(self, topic, problem):
-        self.rejected += 1
-        self.get_logger().warning(f'{topic} rejected: {problem}', throttle_duration_sec=1.0)
-
     def on_input(self, msg, index):
-        topic = ('joint_speed_desired', 'joint_speed_saturated')[index]
-        n = len(msg.velocity)
-        if n == 0 or (msg.name and len(msg.name) != n):
-            self.reject_input(topic, f'{n} velocities for {len(msg.name)} names')
-            return
-        if not all(math.isfinite(v) for v in msg.velocity):
-            self.reject_input(topic, 'non-finite velocity')
-            return
+        topic = INPUTS[index]
         stamp_ns = ros_io.stamp_to_ns(msg.header.stamp)
-        if self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
-            self.reject_input(topic, f'stamp {stamp_ns} ns is not after the last paired one ({self.last_stamp_ns} ns)')
+        rejection = validation.check_vector(
+            msg.velocity, msg.name, stamp_ns, expected_names=self.joint_names, bound=self.live['input_limit'],
+            last_stamp_ns=self.last_input_stamp[index])
+        if rejection is None and self.last_stamp_ns is not None and stamp_ns <= self.last_stamp_ns:
+            rejection = validation.Rejection('stamp_backwards', f'stamp {stamp_ns} ns is not after the last '
+                                                                f'paired one ({self.last_stamp_ns} ns)')
+        if rejection is not None:
+            self.monitor.reject(topic, rejection)
             return
+        self.last_input_stamp[index] = stamp_ns
         slot = self.pending.setdefault(stamp_ns, [None, None])
         slot[index] = msg
         if slot[0] is None or slot[1] is None:
@@ -117,20 +151,26 @@ class SupervisorNode(Node):
         for old in [s for s in self.pending if s < stamp_ns]:
             del self.pending[old]  # their partner will never come
         if list(desired.name) != list(saturated.name) or len(desired.velocity) != len(saturated.velocity):
-            self.reject_input('joint_speed_desired/joint_speed_saturated',
-                              f'joint names or counts differ: {list(desired.name)} vs {list(saturated.name)}')
+            self.monitor.reject('joint_speed_desired/joint_speed_saturated', validation.Rejection(
+                'names', f'the pair differs: {len(desired.velocity)} speeds named {list(desired.name)[:8]} vs '
+                         f'{len(saturated.velocity)} named {list(saturated.name)[:8]}'))
             return
+        if self.joint_names is None:
+            self.joint_names = list(desired.name)
         self.last_stamp_ns = stamp_ns
         self.process_pair(stamp_ns, desired, saturated)
 
     def process_pair(self, stamp_ns, desired, saturated):
         now = self.steady.now().nanoseconds
-        if self.stale:  # inputs are back: restart from a safe state, f_SM ramps up from 0
-            self.core.reset(0.0)
+        if self.stale:
             self.stale = False
-            self.get_logger().info('inputs are back: f_SM restarts from 0')
-        self.last_pair_ns = now
-        lambda_dot = self.core.update(desired.velocity, saturated.velocity)
+            if self.mode == 'realtime':  # inputs are back: restart from a safe state, f_SM ramps up from 0
+                self.core.reset(0.0)
+                self.get_logger().info('inputs are back: f_SM restarts from 0')
+            else:  # sim time did not move while the loop was paused: continue where it stopped
+                self.get_logger().info('inputs are back: the lock-step loop continues')
+        self.freshness.touch(now)
+        lambda_dot = self.checked(self.core.update(desired.velocity, saturated.velocity))
         self.pairs += 1
         self.window_pairs += 1
         self.sliding_pairs += self.core.u == 0.0
@@ -142,13 +182,32 @@ class SupervisorNode(Node):
         values = np.concatenate([[self.core.f_sm, self.core.u, lambda_dot], self.core.sigma])
         self.state_pub.publish(ros_io.joint_state(stamp_ns, self.state_names, position=values))
 
-    def on_tick(self):
-        now = self.steady.now().nanoseconds
-        if not self.stale and now - self.last_pair_ns > self.stale_timeout_ns:
+    def checked(self, lambda_dot):
+        """Last guard before publishing: lambda_dot in [0, lambda_dot_d] and finite, else stop."""
+        if math.isfinite(lambda_dot) and 0.0 <= lambda_dot <= self.core.lambda_dot_d:
+            return lambda_dot
+        self.get_logger().error(f'lambda_dot {lambda_dot} out of [0, {self.core.lambda_dot_d}]: f_SM reset to 0',
+                                throttle_duration_sec=1.0)
+        self.core.reset(0.0)
+        return 0.0
+
+    def check_stale(self):
+        """Mark the inputs stale after the timeout (steady clock); True if they are."""
+        if not self.stale and self.freshness.stale(self.steady.now().nanoseconds):
             self.stale = True
-            self.core.reset(0.0)
-            self.get_logger().warning('inputs are stale: path speed 0', throttle_duration_sec=1.0)
-        self.speed_pub.publish(Float64(data=self.core.lambda_dot))
+            self.stale_events += 1
+            if self.mode == 'realtime':
+                self.core.reset(0.0)
+                self.get_logger().warning(f'inputs stale for {self.live["stale_timeout"]} s: path speed 0')
+            else:
+                self.get_logger().warning(f'no pair for {self.live["lockstep_stale_timeout"]} s: lock-step loop '
+                                          'paused (nothing moves until the next pair)')
+        return self.stale
+
+    def on_tick(self):
+        if self.check_stale() or self.pairs == 0:
+            self.core.reset(0.0)  # drive lambda_dot to 0 while there is nothing fresh
+        self.speed_pub.publish(Float64(data=self.checked(self.core.lambda_dot)))
 
     def status(self):
         """(level, message) for /diagnostics."""
@@ -164,16 +223,14 @@ class SupervisorNode(Node):
 
     def publish_diagnostics(self):
         level, message = self.status()
-        status = DiagnosticStatus(level=level, name=f'{self.get_fully_qualified_name()}: speed supervisor',
-                                  message=message, hardware_id='')
         sliding = self.sliding_pairs / self.window_pairs if self.window_pairs else 0.0
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in (
-            ('f_sm', self.core.f_sm), ('u', self.core.u), ('lambda_dot', self.core.lambda_dot),
-            ('lambda_dot_d', self.core.lambda_dot_d), ('pairs', self.pairs), ('rejected', self.rejected),
-            ('sliding_fraction', round(sliding, 4)))]
-        msg = DiagnosticArray(status=[status])
-        msg.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(msg)
+        age = self.freshness.age_ns(self.steady.now().nanoseconds)
+        values = [('f_sm', self.core.f_sm), ('u', self.core.u), ('lambda_dot', self.core.lambda_dot),
+                  ('lambda_dot_d', self.core.lambda_dot_d), ('pairs', self.pairs),
+                  ('sliding_fraction', round(sliding, 4)), ('stale', self.stale), ('stale_events', self.stale_events),
+                  ('input_age_s', 'none' if age is None else f'{age / 1e9:.4f}')]
+        self.diag_pub.publish(ros_io.diagnostics(self, 'speed supervisor', level, message,
+                                                 values + self.monitor.key_values()))
         self.sliding_pairs = self.window_pairs = 0
 
 

@@ -6,7 +6,9 @@ Only the nodes import this; the numerical cores never do.
 import signal
 
 import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -99,7 +101,8 @@ def run_node(node_factory, args=None, help_text=None):
     """The Jazzy ``main()`` of ros2/demos: init, construct, spin, clean up; SIGTERM like Ctrl-C.
 
     Returns the process exit code: the node's ``exit_code`` attribute if any, else 0; a
-    parameter error (``ValueError`` from the constructor) prints one line and returns 2.
+    parameter error (``ValueError`` from the constructor, or rclpy refusing a value outside its
+    declared range or of the wrong type) prints one line and returns 2.
     ``--help`` prints ``help_text`` (the node's topics and parameters) and returns 0.
     """
     if help_text and wants_help(args):
@@ -115,8 +118,8 @@ def run_node(node_factory, args=None, help_text=None):
         code = getattr(node, 'exit_code', 0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except ValueError as exc:
-        print(f'error: {exc}', flush=True)
+    except (ValueError, ParameterException) as exc:
+        print(f'error: {" ".join(str(exc).split())}', flush=True)
         code = 2
     finally:
         if node is not None:
@@ -126,6 +129,25 @@ def run_node(node_factory, args=None, help_text=None):
             node.destroy_node()
         rclpy.try_shutdown()
     return code
+
+
+def diagnostics(node, what, level, message, key_values):
+    """A DiagnosticArray with one status named ``<node's full name>: <what>``."""
+    status = DiagnosticStatus(level=level, name=f'{node.get_fully_qualified_name()}: {what}', message=message,
+                              hardware_id='')
+    status.values = [KeyValue(key=str(k), value=str(v)) for k, v in key_values]
+    msg = DiagnosticArray(status=[status])
+    msg.header.stamp = node.get_clock().now().to_msg()
+    return msg
+
+
+def changed_values(current, params):
+    """``current`` ({name: value}) updated with the names it has among ``params`` (a live change)."""
+    values = dict(current)
+    for param in params:
+        if param.name in values:
+            values[param.name] = param.value
+    return values
 
 
 class Param:
