@@ -5,6 +5,11 @@ Processes (each its own PID, on the run's own ROS domain, localhost-only discove
 ``joint_speed_saturated``), ``kinematic_controller`` and, in case 4, ``sm_speed_supervisor``.
 In lock-step the simulator holds sample 0 until every recorded topic has all its subscribers
 (the start barrier), so the bag holds every message published.
+
+If a process dies or hangs mid-run, the others hold safe (lock-step: nothing advances without
+the dead one; real time: their stale-input timeouts stop the robot), and the run ends with a
+``LaunchError`` that names the process and how it ended and lists how every other one was
+stopped; shared-memory files the dead processes left in /dev/shm are removed.
 """
 
 import json
@@ -16,7 +21,7 @@ import yaml
 from puma_sim import kinematics
 
 from .bag_analysis import RUN_METADATA, trace_from_bag
-from .launch import ProcessGroup, graph_environment, pick_domain_id
+from .launch import LaunchError, ProcessGroup, describe_exit, graph_environment, pick_domain_id
 
 #: Recorded topics and their types.
 RECORDED_TOPICS = {
@@ -105,12 +110,23 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None):
     group.start('kinematic_controller', [py, '-m', 'kinematic_controller.node', *ros_args])
     expected = config.max_time / config.sample_time
     timeout = timeout or 60.0 + expected / 200.0  # generous: well below 1 ms per sample is normal
+    order = ['kinematic_controller', 'sm_speed_supervisor', 'puma_sim', 'sm_record']
     try:
         group.wait_for('kinematic_controller', timeout, watch=[n for n in group.procs if n != 'kinematic_controller'])
         # The controller flushed its publishers before exiting; let the others finish, the recorder last.
         group.stop_all(['sm_speed_supervisor', 'puma_sim', 'sm_record'])
+    except LaunchError as exc:
+        alive = [n for n in order if n in group.procs and group.procs[n].poll() is None]
+        group.stop_all(order, timeout=3.0)
+        stopped = ', '.join(f'{n}: {describe_exit(group.procs[n].returncode)}' for n in alive) or 'none'
+        raise LaunchError(f'run {config.name} aborted: {exc}\nstill running then, now stopped (SIGINT, then SIGKILL '
+                          f'after 3 s): {stopped}; logs in {group.log_dir}') from None
     finally:
-        group.stop_all(['kinematic_controller', 'sm_speed_supervisor', 'puma_sim', 'sm_record'], timeout=3.0)
+        group.stop_all(order, timeout=3.0)
+        removed = group.cleanup_shm()
+        if removed:
+            print(f'bringup: removed {len(removed)} Fast DDS shared-memory files left by dead processes',
+                  file=sys.stderr)
     if group.procs['sm_record'].returncode != 0:
         raise group.failure('sm_record', 'did not close the bag cleanly')
     trace = trace_from_bag(bag_dir, strict=mode == 'lockstep')

@@ -1,5 +1,15 @@
-"""Start, watch and stop the graph's processes (our stand-in for ros2 launch, which PyPI lacks)."""
+"""Start, watch and stop the graph's processes (our stand-in for ros2 launch, which PyPI lacks).
 
+Every wait has a deadline; a stop is SIGINT, then SIGKILL. Fast DDS shared-memory files a dead
+process leaves in /dev/shm are removed, and only those: while a child runs, the group notes the
+``/dev/shm/fastrtps_*`` files it maps (segments, ``/proc/PID/maps``) or holds open (their
+``_el`` lock files, ``/proc/PID/fd``); once it is dead, the noted files that no live process on
+the machine maps or holds are unlinked, with the named semaphore of each port file
+(``sem.fastrtps_portN_mutex``). A file another live process still uses (e.g. a port segment a
+peer writes into, or the domain's discovery port) is left alone.
+"""
+
+import glob
 import os
 import signal
 import subprocess
@@ -28,6 +38,55 @@ def pick_domain_id():
     return 1 + os.getpid() % 200
 
 
+SHM_DIR = '/dev/shm'
+SHM_PREFIX = 'fastrtps_'
+
+
+def describe_exit(code):
+    """'exit code 3', 'killed by SIGKILL', ... for a Popen return code."""
+    if code is None:
+        return 'still running'
+    if code < 0:
+        try:
+            return f'killed by {signal.Signals(-code).name}'
+        except ValueError:
+            return f'killed by signal {-code}'
+    return f'exit code {code}'
+
+
+def shm_files_of(pid):
+    """The Fast DDS files in /dev/shm that process ``pid`` maps or holds open (empty if it is gone)."""
+    found = set()
+    prefix = os.path.join(SHM_DIR, SHM_PREFIX)
+    try:
+        with open(f'/proc/{pid}/maps') as f:
+            for line in f:
+                i = line.find(prefix)
+                if i >= 0:
+                    found.add(line[i:].split()[0])
+    except OSError:
+        pass
+    try:
+        for fd in os.listdir(f'/proc/{pid}/fd'):
+            try:
+                target = os.readlink(f'/proc/{pid}/fd/{fd}')
+            except OSError:
+                continue
+            if target.startswith(prefix):
+                found.add(target.split()[0])
+    except OSError:
+        pass
+    return found
+
+
+def shm_files_in_use():
+    """Fast DDS files mapped or held by any live process we can inspect."""
+    used = set()
+    for entry in glob.glob('/proc/[0-9]*'):
+        used |= shm_files_of(os.path.basename(entry))
+    return used
+
+
 class ProcessGroup:
     """Processes started by this run, with their output in ``log_dir/<name>.log``.
 
@@ -38,6 +97,8 @@ class ProcessGroup:
         self.log_dir = log_dir
         self.env = env
         self.procs = {}
+        self.shm_seen = {}      # pid -> Fast DDS files it was seen using
+        self._last_shm_scan = 0.0
         os.makedirs(log_dir, exist_ok=True)
 
     def start(self, name, argv):
@@ -45,7 +106,48 @@ class ProcessGroup:
         proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=self.env)
         log.close()
         self.procs[name] = proc
+        self.shm_seen[proc.pid] = set()
         return proc
+
+    def note_shm(self, every=0.25):
+        """Note each live child's Fast DDS files (at most every ``every`` s); wait loops call it."""
+        now = time.monotonic()
+        if now - self._last_shm_scan < every:
+            return
+        self._last_shm_scan = now
+        for proc in self.procs.values():
+            if proc.poll() is None:
+                self.shm_seen.setdefault(proc.pid, set()).update(shm_files_of(proc.pid))
+
+    def cleanup_shm(self):
+        """Unlink the Fast DDS files of dead children that no live process uses; returns them."""
+        dead = [p.pid for p in self.procs.values() if p.poll() is not None]
+        candidates = set().union(*(self.shm_seen.get(pid, set()) for pid in dead)) if dead else set()
+        candidates = {f for f in candidates if os.path.exists(f)}
+        if not candidates:
+            return []
+        in_use = shm_files_in_use()
+        removed = []
+        for path in sorted(candidates - in_use):
+            extra = []
+            base = os.path.basename(path)
+            if base.startswith(SHM_PREFIX + 'port') and not base.endswith('_el'):
+                extra.append(os.path.join(SHM_DIR, f'sem.{base}_mutex'))
+            for target in [path] + extra:
+                try:
+                    os.unlink(target)
+                    removed.append(target)
+                except FileNotFoundError:
+                    pass
+        return removed
+
+    def watch(self, duration, names=None):
+        """Sleep ``duration`` s while noting shared-memory files; returns the names that exited meanwhile."""
+        deadline = time.monotonic() + duration
+        while time.monotonic() < deadline:
+            self.note_shm()
+            time.sleep(0.05)
+        return [n for n in (names or self.procs) if self.procs[n].poll() is not None]
 
     def log_tail(self, name, lines=15):
         try:
@@ -57,7 +159,7 @@ class ProcessGroup:
 
     def failure(self, name, what):
         proc = self.procs[name]
-        return LaunchError(f'{name} (pid {proc.pid}) {what}, exit code {proc.returncode}; '
+        return LaunchError(f'{name} (pid {proc.pid}) {what}, {describe_exit(proc.returncode)}; '
                            f'its output ends with:\n{self.log_tail(name)}')
 
     def wait_for(self, name, timeout, watch=()):
@@ -65,6 +167,7 @@ class ProcessGroup:
         deadline = time.monotonic() + timeout
         proc = self.procs[name]
         while time.monotonic() < deadline:
+            self.note_shm()
             if proc.poll() is not None:
                 if proc.returncode != 0:
                     raise self.failure(name, 'failed')
@@ -85,7 +188,10 @@ class ProcessGroup:
             except subprocess.TimeoutExpired:
                 print(f'bringup: {name} (pid {proc.pid}) ignored SIGINT for {timeout} s: SIGKILL', file=sys.stderr)
                 proc.kill()
-                proc.wait()
+                try:
+                    proc.wait(timeout)
+                except subprocess.TimeoutExpired:  # unkillable (D state): report, never hang
+                    print(f'bringup: {name} (pid {proc.pid}) survived SIGKILL for {timeout} s', file=sys.stderr)
         return proc.returncode
 
     def stop_all(self, order=None, timeout=5.0):
