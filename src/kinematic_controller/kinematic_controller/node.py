@@ -100,8 +100,8 @@ def check_node_parameters(p):
 
 
 class KinematicControllerNode(Node):
-    def __init__(self):
-        super().__init__('kinematic_controller')
+    def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
+        super().__init__('kinematic_controller', **kwargs)
         p = ros_io.declare_all(self, PARAMETERS)
         check_node_parameters(p)
         self.mode = p['mode']

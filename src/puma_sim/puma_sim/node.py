@@ -93,8 +93,8 @@ def rotation_to_quaternion(rot):
 
 
 class PumaSimNode(Node):
-    def __init__(self):
-        super().__init__('puma_sim')
+    def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
+        super().__init__('puma_sim', **kwargs)
         p = ros_io.declare_all(self, PARAMETERS)
         if p['mode'] not in ros_io.MODES:
             raise ValueError(f"mode must be one of {ros_io.MODES}, got {p['mode']!r}")

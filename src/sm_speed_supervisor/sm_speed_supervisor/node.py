@@ -67,8 +67,8 @@ def check_node_parameters(values, sample_time):
 
 
 class SupervisorNode(Node):
-    def __init__(self):
-        super().__init__('sm_speed_supervisor')
+    def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
+        super().__init__('sm_speed_supervisor', **kwargs)
         p = ros_io.declare_all(self, PARAMETERS)
         if p['mode'] not in ros_io.MODES:
             raise ValueError(f"mode must be one of {ros_io.MODES}, got {p['mode']!r}")

@@ -1,0 +1,127 @@
+"""Fuzz the supervisor node's input callback in-process, on a real rclpy node: whatever arrives,
+every path_speed published (received by a real subscription) is finite and in [0, lambda_dot_d]."""
+
+import math
+import os
+import time
+
+import pytest
+import rclpy
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from std_msgs.msg import Float64
+
+from sm_speed_supervisor import ros_io
+from sm_speed_supervisor.node import SupervisorNode
+
+DOMAIN_ID = 186 + os.getpid() % 2
+NAMES = [f'j{i}' for i in range(6)]
+LAMBDA_DOT_DS = (0.5, 2.0, 5.0)   # lambda_dot_d is changed live among these
+MAX_LAMBDA_DOT_D = max(LAMBDA_DOT_DS)
+
+
+class Harness:
+    def __init__(self, mode):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
+        overrides = [Parameter('mode', value=mode), Parameter('a_f', value=400.0),  # a_f*Ts = 0.4: f_SM moves fast
+                     Parameter('sample_time', value=0.001), Parameter('lambda_dot_d', value=MAX_LAMBDA_DOT_D),
+                     Parameter('stale_timeout', value=30.0), Parameter('joint_names', value=NAMES)]
+        self.node = SupervisorNode(context=self.context, parameter_overrides=overrides)
+        self.listener = rclpy.create_node('fuzz_listener', context=self.context)
+        self.received = []
+        self.listener.create_subscription(Float64, 'path_speed', lambda m: self.received.append(m.data),
+                                          ros_io.STREAM_QOS)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.listener)  # the supervisor's own timers are not spun: callbacks are called here
+        self.ticks = 0
+        self.spin_until(lambda: self.node.speed_pub.get_subscription_count() >= 1)
+        self.stamp = 0
+
+    def spin_until(self, condition, timeout=20.0):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            assert time.monotonic() < deadline, 'timed out'
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def drain(self, expected):
+        self.spin_until(lambda: len(self.received) >= expected)
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.listener.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture(scope='module', params=['lockstep', 'realtime'])
+def harness(request):
+    h = Harness(request.param)
+    yield h
+    h.close()
+
+
+floats = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                   st.sampled_from([0.0, 1e-12, -1e-12, 1e6, -1e6, 1e7, 1e300, math.nan, math.inf, -math.inf]))
+good_speeds = st.lists(st.floats(-10.0, 10.0), min_size=6, max_size=6)
+any_speeds = st.one_of(good_speeds, good_speeds, st.lists(floats, max_size=9))
+any_names = st.one_of(st.just(NAMES), st.just(NAMES), st.just(NAMES), st.just([]), st.lists(st.sampled_from(NAMES + ['x']), max_size=7))
+stamp_moves = st.sampled_from(['next'] * 6 + ['repeat', 'back', 'jump'])
+# One op: (kind, payload). 'pair': both halves with the same stamp (sigma = 0 if equal, else not);
+# 'half': one input only; 'param': a live lambda_dot_d change (or an invalid one, refused).
+pair_op = st.tuples(st.just('pair'), st.tuples(stamp_moves, any_names, any_speeds, any_names, any_speeds,
+                                               st.booleans()))
+half_op = st.tuples(st.just('half'), st.tuples(stamp_moves, st.integers(0, 1), any_names, any_speeds))
+param_op = st.tuples(st.just('param'), st.sampled_from(LAMBDA_DOT_DS + (0.0, -1.0, math.nan)))
+ops = st.lists(st.one_of(pair_op, pair_op, pair_op, half_op, param_op), min_size=1, max_size=25)
+
+
+def next_stamp(h, move):
+    if move == 'next':
+        h.stamp += 1_000_000
+    elif move == 'back':
+        h.stamp -= 3_000_000
+    elif move == 'jump':
+        h.stamp += 10**12
+    return h.stamp
+
+
+@settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(ops)
+def test_published_path_speed_is_always_finite_and_within_bounds(harness, sequence):
+    h, node = harness, harness.node
+    for kind, payload in sequence:
+        if kind == 'param':
+            result = node.set_parameters([Parameter('lambda_dot_d', value=payload)])[0]
+            assert result.successful == (payload in LAMBDA_DOT_DS), result.reason
+        elif kind == 'pair':
+            move, names_d, speeds_d, names_s, speeds_s, equal = payload
+            stamp = next_stamp(h, move)
+            if equal:  # a well-formed pair with sigma = 0 most of the time: f_SM climbs
+                names_s, speeds_s = names_d, speeds_d
+            node.on_input(ros_io.joint_state(stamp, names_d, velocity=speeds_d), 0)
+            node.on_input(ros_io.joint_state(stamp, names_s, velocity=speeds_s), 1)
+        else:
+            move, index, names, speeds = payload
+            node.on_input(ros_io.joint_state(next_stamp(h, move), names, velocity=speeds), index)
+        if node.mode == 'realtime':
+            node.on_tick()
+            h.ticks += 1
+        assert 0.0 <= node.core.lambda_dot <= node.core.lambda_dot_d
+        assert math.isfinite(node.core.f_sm)
+    h.drain(node.pairs if node.mode == 'lockstep' else h.ticks)  # one path_speed per pair / per tick
+    assert all(math.isfinite(v) and 0.0 <= v <= MAX_LAMBDA_DOT_D for v in h.received)
+
+
+def test_the_fuzz_reached_full_speed_and_rejected_every_kind(harness):
+    """The fuzz above is not vacuous: pairs were answered at high f_SM, and bad input was refused for many reasons."""
+    node = harness.node
+    if node.mode == 'realtime':
+        harness.spin_until(lambda: len(harness.received) > 100)
+    assert node.pairs > 100 and len(harness.received) > 100
+    assert max(harness.received) > 0.3  # some answers near a lambda_dot_d
+    reasons = {r for (_, r), c in node.monitor.counts.items() if c}
+    assert {'empty', 'length', 'names', 'non_finite', 'magnitude', 'stamp_repeated', 'stamp_backwards'} <= reasons
