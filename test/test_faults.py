@@ -1,0 +1,596 @@
+"""Fault injection on real processes: bad messages, bad parameters, stale inputs, kill -9, restart.
+
+Every node is a real process over DDS (started with bringup's ProcessGroup, on a domain of this
+test's own); a probe node in this process publishes their inputs and watches their outputs and
+/diagnostics. Times to stop are measured on CLOCK_MONOTONIC, which is also the nodes' steady
+clock and the simulator's real-time stamp, so they do not include transport latency unless said.
+"""
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from bringup_scripts.launch import LaunchError, ProcessGroup, graph_environment, shm_files_in_use, shm_files_of
+from sm_speed_supervisor import ros_io
+
+DOMAIN = 173 + os.getpid() % 2   # this module uses 173..184 (DOMAIN + 0..10)
+NAMES = [f'joint_{i}' for i in range(1, 7)]
+Q_OK = [0.1, -0.6, 0.4, 0.2, 0.5, -0.1]
+PY = sys.executable
+
+
+def monotonic_ns():
+    return time.monotonic_ns()
+
+
+class Probe:
+    """A test-side node: publishers, recorded subscriptions (arrival time, message), parameter clients."""
+
+    def __init__(self, domain_id):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node('fault_probe', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.pubs, self.log = {}, {}
+
+    def pub(self, topic, msg_type=JointState):
+        if topic not in self.pubs:
+            qos = ros_io.DIAGNOSTICS_QOS if topic == '/diagnostics' else ros_io.STREAM_QOS
+            self.pubs[topic] = self.node.create_publisher(msg_type, topic, qos)
+        return self.pubs[topic]
+
+    def sub(self, topic, msg_type=JointState):
+        self.log[topic] = []
+        qos = ros_io.DIAGNOSTICS_QOS if topic == '/diagnostics' else ros_io.STREAM_QOS
+        self.node.create_subscription(msg_type, topic, lambda m: self.log[topic].append((monotonic_ns(), m)), qos)
+        return self.log[topic]
+
+    def spin_for(self, seconds):
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.005)
+
+    def wait_until(self, condition, timeout=30.0, what='condition'):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def diagnostics(self, name_part):
+        """Key values of the latest /diagnostics status whose name contains ``name_part``, plus 'message'."""
+        for _, msg in reversed(self.log.get('/diagnostics', [])):
+            for status in msg.status:
+                if name_part in status.name:
+                    return dict({kv.key: kv.value for kv in status.values}, message=status.message)
+        return None
+
+    def set_parameters(self, node_name, **values):
+        client = AsyncParameterClient(self.node, node_name)
+        self.wait_until(lambda: client.services_are_ready(), what=f'{node_name} parameter services')
+        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
+        self.wait_until(future.done, what='set_parameters')
+        return future.result().results
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def launch(tmp_path):
+    """``start(domain_id) -> (group, probe)``; everything started is stopped and its /dev/shm files checked."""
+    made = []
+
+    def start(domain_id):
+        group = ProcessGroup(str(tmp_path / f'logs{domain_id}'), graph_environment(domain_id))
+        probe = Probe(domain_id)
+        made.append((group, probe))
+        return group, probe
+
+    yield start
+    for group, probe in made:
+        probe.close()
+        group.stop_all(timeout=5.0)
+        group.cleanup_shm()
+        leftover = set().union(*group.shm_seen.values()) - shm_files_in_use()
+        assert not {f for f in leftover if os.path.exists(f)}, 'Fast DDS files of our dead processes remain'
+
+
+def node_cmd(module, *params, remap=()):
+    argv = [PY, '-m', module, '--ros-args']
+    for key, value in params:
+        argv += ['-p', f'{key}:={value}']
+    for r in remap:
+        argv += ['-r', r]
+    return argv
+
+
+def js(stamp_ns, names=NAMES, position=(), velocity=()):
+    return ros_io.joint_state(stamp_ns, names, position=position, velocity=velocity)
+
+
+def check_counts(diag, expected):
+    for reason, count in expected.items():
+        assert diag[f'rejected/{reason}'] == str(count), (reason, diag)
+    assert diag['rejected'] == str(sum(expected.values())), diag
+
+
+# Bad messages: each kind on each input is rejected, counted per reason, and the node keeps working --------
+def bad_vectors(field, good, last_stamp, bound):
+    """``[(reason, names, values, stamp)]``: one message of each kind of fault (the good one is at last_stamp)."""
+    nan, inf = list(good), list(good)
+    nan[2], inf[4] = math.nan, -math.inf
+    big = list(good)
+    big[1] = bound * 2.0
+    return [('empty', NAMES, [], last_stamp + 1),
+            ('length', NAMES, good[:5], last_stamp + 1),
+            ('names', NAMES[::-1], good, last_stamp + 1),
+            ('non_finite', NAMES, nan, last_stamp + 1),
+            ('non_finite', NAMES, inf, last_stamp + 1),
+            ('magnitude', NAMES, big, last_stamp + 1),
+            ('stamp_repeated', NAMES, good, last_stamp),
+            ('stamp_backwards', NAMES, good, last_stamp - 1)]
+
+
+def test_supervisor_rejects_bad_messages_counts_them_and_keeps_answering(launch):
+    group, probe = launch(DOMAIN)
+    group.start('sm_speed_supervisor', node_cmd('sm_speed_supervisor.node', ('diagnostics_period', 0.2)))
+    answers = probe.sub('path_speed', Float64)
+    probe.sub('/diagnostics', DiagnosticArray)
+    pub = [probe.pub('joint_speed_desired'), probe.pub('joint_speed_saturated')]
+    probe.wait_until(lambda: all(p.get_subscription_count() for p in pub) and probe.node.count_publishers('path_speed'),
+                     what='supervisor discovery')
+    good = [0.1, 0.2, -0.3, 0.0, 0.05, 0.4]
+    stamp, valid = 1_000_000, 0
+
+    def valid_pair():
+        nonlocal stamp, valid
+        stamp += 1_000_000
+        for p in pub:
+            p.publish(js(stamp, velocity=good))
+        valid += 1
+        probe.wait_until(lambda: len(answers) >= valid, timeout=20.0, what=f'answer {valid}')
+
+    valid_pair()
+    expected = {}
+    for index in (0, 1):
+        for i in range(8):  # built afresh each time: the stamp faults are relative to the last good stamp
+            reason, names, values, st = bad_vectors('velocity', good, stamp, 1e6)[i]
+            pub[index].publish(js(st, names, velocity=values))
+            pub[1 - index].publish(js(stamp + 1, velocity=good))  # its partner: an incomplete pair, no answer
+            expected[reason] = expected.get(reason, 0) + 1
+            valid_pair()  # the node still answers the next good pair, and only it
+    probe.spin_for(0.3)
+    assert len(answers) == valid  # no answer for any bad or incomplete pair
+    assert all(math.isfinite(m.data) and 0.0 <= m.data <= 5.0 for _, m in answers)
+    probe.wait_until(lambda: (probe.diagnostics('speed supervisor') or {}).get('rejected') == str(16),
+                     timeout=10.0, what='diagnostics with 16 rejections')
+    diag = probe.diagnostics('speed supervisor')
+    check_counts(diag, expected)
+    assert diag['pairs'] == str(valid)
+    assert diag['rejected/joint_speed_desired/non_finite'] == diag['rejected/joint_speed_saturated/non_finite'] == '2'
+
+    # Live parameter changes: refused with a reason that says what is allowed, accepted when valid.
+    results = probe.set_parameters('sm_speed_supervisor', a_f=2000.0)
+    assert not results[0].successful and 'a_f * sample_time must be < 1' in results[0].reason
+    results = probe.set_parameters('sm_speed_supervisor', lambda_dot_d=-1.0)
+    assert not results[0].successful and 'lambda_dot_d' in results[0].reason
+    results = probe.set_parameters('sm_speed_supervisor', stale_timeout=0.0)
+    assert not results[0].successful and 'stale_timeout' in results[0].reason
+    results = probe.set_parameters('sm_speed_supervisor', mode='realtime')
+    assert not results[0].successful and 'read-only' in results[0].reason
+    results = probe.set_parameters('sm_speed_supervisor', a_f=20.0, lambda_dot_d=2.0)
+    assert all(r.successful for r in results)
+    valid_pair()
+    assert answers[-1][1].data <= 2.0
+    assert group.procs['sm_speed_supervisor'].poll() is None
+
+
+def test_controller_rejects_bad_joint_states_and_path_speeds(launch):
+    group, probe = launch(DOMAIN + 1)
+    group.start('kinematic_controller', node_cmd('kinematic_controller.node', ('diagnostics_period', 0.2)))
+    out = probe.sub('joint_speed_saturated')
+    state = probe.sub('controller_state')
+    probe.sub('/diagnostics', DiagnosticArray)
+    pub_q, pub_speed = probe.pub('joint_states'), probe.pub('path_speed', Float64)
+    probe.wait_until(lambda: pub_q.get_subscription_count() and pub_speed.get_subscription_count()
+                     and probe.node.count_publishers('controller_state'), what='controller discovery')
+    stamp, samples = 0, 0
+
+    def sample(speed=0.5, publish_speed=True):
+        nonlocal stamp, samples
+        stamp += 1_000_000
+        if samples > 0 and publish_speed:
+            pub_speed.publish(Float64(data=speed))
+        pub_q.publish(js(stamp, position=Q_OK))
+        samples += 1
+        probe.wait_until(lambda: len(out) >= samples and len(state) >= samples, timeout=20.0,
+                         what=f'controller sample {samples}')
+
+    sample()
+    sample()
+    expected = {}
+    for i in range(8):
+        reason, names, values, st = bad_vectors('position', Q_OK, stamp, 1e3)[i]
+        pub_q.publish(js(st, names, position=values))
+        expected[reason] = expected.get(reason, 0) + 1
+        sample()
+    for bad in (math.nan, math.inf, -0.5, 5e3):  # non_finite x2, magnitude x2 (below 0, above path_speed_limit)
+        pub_speed.publish(Float64(data=bad))
+        sample(publish_speed=False)  # computed with lambda_dot = 0: the path is held
+        assert state[-1][1].position[1] == 0.0
+        expected['non_finite' if not math.isfinite(bad) else 'magnitude'] = \
+            expected.get('non_finite' if not math.isfinite(bad) else 'magnitude', 0) + 1
+    sample(0.5)
+    assert state[-1][1].position[1] == 0.5
+    probe.spin_for(0.3)
+    assert len(out) == samples  # one output per good sample, none for a bad joint state
+    total = sum(expected.values())
+    probe.wait_until(lambda: (probe.diagnostics('kinematic controller') or {}).get('rejected') == str(total),
+                     timeout=10.0, what='controller diagnostics')
+    diag = probe.diagnostics('kinematic controller')
+    check_counts(diag, expected)
+    assert diag['rejected/path_speed/magnitude'] == '2' and diag['rejected/joint_states/names'] == '1'
+    results = probe.set_parameters('kinematic_controller', stale_timeout=-1.0)
+    assert not results[0].successful and 'stale_timeout' in results[0].reason
+    results = probe.set_parameters('kinematic_controller', gain=-1.0)
+    assert not results[0].successful
+    assert group.procs['kinematic_controller'].poll() is None
+
+
+def test_simulator_rejects_bad_commands_and_keeps_stepping(launch):
+    group, probe = launch(DOMAIN + 2)
+    ts_ns = 1_000_000
+    group.start('puma_sim', node_cmd('puma_sim.node', ('diagnostics_period', 0.2), ('start_settle_time', 0.0),
+                                     ('initial_joint_positions', str(Q_OK))))
+    states = probe.sub('joint_states')
+    probe.sub('/diagnostics', DiagnosticArray)
+    cmd = probe.pub('joint_speed_command')
+    probe.wait_until(lambda: cmd.get_subscription_count() and probe.node.count_publishers('joint_states'),
+                     what='sim discovery')
+    probe.wait_until(lambda: (probe.diagnostics('puma_sim') or {}).get('message') == 'waiting for joint_speed_command',
+                     what='sim started')
+    k = 0
+    good = [0.1] * 6
+
+    def step():
+        nonlocal k
+        cmd.publish(js(k * ts_ns, velocity=good))
+        k += 1
+        probe.wait_until(lambda: states and ros_io.stamp_to_ns(states[-1][1].header.stamp) == k * ts_ns,
+                         timeout=20.0, what=f'sim step {k}')
+
+    step()
+    step()
+    expected = {}
+    for reason, names, values, st in bad_vectors('velocity', good, (k - 1) * ts_ns, 1e6):
+        if reason not in ('stamp_repeated', 'stamp_backwards'):
+            st = k * ts_ns
+        cmd.publish(js(st, names, velocity=values))
+        expected[reason] = expected.get(reason, 0) + 1
+    cmd.publish(js((k + 5) * ts_ns, velocity=good))  # from the future
+    expected['stamp_unexpected'] = 1
+    probe.spin_for(0.3)
+    assert ros_io.stamp_to_ns(states[-1][1].header.stamp) == k * ts_ns  # nothing bad moved the plant
+    step()
+    np.testing.assert_allclose(states[-1][1].position, np.array(Q_OK) + 3 * 1e-3 * np.array(good), atol=1e-12)
+    total = sum(expected.values())
+    probe.wait_until(lambda: (probe.diagnostics('puma_sim') or {}).get('rejected') == str(total), timeout=10.0,
+                     what='sim diagnostics')
+    check_counts(probe.diagnostics('puma_sim'), expected)
+    results = probe.set_parameters('puma_sim', command_timeout=0.0)
+    assert not results[0].successful and 'command_timeout' in results[0].reason
+    assert group.procs['puma_sim'].poll() is None
+
+
+# Bad parameters at start: exit code 2, one line saying what is allowed ---------------------------------
+@pytest.mark.parametrize('module, params, expected', [
+    ('sm_speed_supervisor.node', [('a_f', -1.0)], 'a_f'),
+    ('sm_speed_supervisor.node', [('a_f', 0.0)], 'a_f'),
+    ('sm_speed_supervisor.node', [('a_f', 200.0), ('sample_time', 0.01)], 'a_f * sample_time must be < 1'),
+    ('sm_speed_supervisor.node', [('lambda_dot_d', 0.0)], 'lambda_dot_d'),
+    ('sm_speed_supervisor.node', [('sample_time', -0.001)], 'sample_time'),
+    ('sm_speed_supervisor.node', [('joint_names', '[a, a]')], 'joint_names must be distinct non-empty names'),
+    ('kinematic_controller.node', [('joint_speed_max', '[0.5, 0.5]')], 'joint_speed_max needs 6 values'),
+    ('kinematic_controller.node', [('joint_speed_max', '[0.5, 0.5, 0.5, 0.5, 0.5, 0.0]')], 'min < 0 < max'),
+    ('kinematic_controller.node', [('joint_names', '[a, b, c]')], 'joint_names must be 6 distinct'),
+    ('kinematic_controller.node', [('sample_time', 0.0)], 'sample_time'),
+    ('kinematic_controller.node', [('saturation', 'clip')], 'saturation must be one of'),
+    ('puma_sim.node', [('sample_time', 0.0)], 'sample_time'),
+    ('puma_sim.node', [('joint_names', '[a, b]')], 'joint_names must be 6 distinct'),
+    ('puma_sim.node', [('command_timeout', -1.0)], 'command_timeout'),
+])
+def test_bad_parameters_refused_at_start(module, params, expected):
+    env = graph_environment(DOMAIN + 3)
+    proc = subprocess.run(node_cmd(module, *params), capture_output=True, text=True, timeout=60, env=env)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    lines = [line for line in proc.stdout.splitlines() if line.startswith('error:')]
+    assert len(lines) == 1 and expected in lines[0], proc.stdout
+    assert 'Traceback' not in proc.stdout + proc.stderr
+
+
+# Stale inputs (real time): each node goes safe within its timeout and says so in /diagnostics -----------
+TS = 0.01          # real-time tests run at 100 Hz: this machine cannot hold 1 kHz with several processes
+TIMEOUT = 0.05     # 5 samples
+
+
+def run_publisher(probe, period, publish, duration):
+    """Call ``publish(now_ns)`` every ``period`` s for ``duration`` s while spinning; returns the last time."""
+    end = time.monotonic() + duration
+    next_t = time.monotonic()
+    last = None
+    while time.monotonic() < end:
+        if time.monotonic() >= next_t:
+            last = monotonic_ns()
+            publish(last)
+            next_t += period
+        probe.executor.spin_once(timeout_sec=0.001)
+    return last
+
+
+def test_simulator_stops_when_its_command_goes_stale(launch):
+    group, probe = launch(DOMAIN + 4)
+    group.start('puma_sim', node_cmd('puma_sim.node', ('mode', 'realtime'), ('sample_time', TS),
+                                     ('command_timeout', TIMEOUT), ('diagnostics_period', 0.1),
+                                     ('initial_joint_positions', str(Q_OK))))
+    states = probe.sub('joint_states')
+    probe.sub('/diagnostics', DiagnosticArray)
+    cmd = probe.pub('joint_speed_command')
+    probe.wait_until(lambda: cmd.get_subscription_count() and len(states) > 5, what='sim running')
+    last = run_publisher(probe, TS, lambda now: cmd.publish(js(now, velocity=[0.2] * 6)), 1.0)
+    probe.spin_for(0.5)
+    moving = [ros_io.stamp_to_ns(m.header.stamp) for _, m in states if any(m.velocity)]
+    assert moving and moving[-1] > last - 100_000_000  # it was moving until we stopped
+    after = [m for _, m in states if ros_io.stamp_to_ns(m.header.stamp) > moving[-1]]
+    assert len(after) > 10 and all(not any(m.velocity) for m in after)
+    np.testing.assert_array_equal(after[0].position, after[-1].position)  # it stands still
+    stop_s = (ros_io.stamp_to_ns(after[0].header.stamp) - last) / 1e9
+    print(f'\nsim: zero speed {stop_s * 1e3:.1f} ms after the last command (command_timeout {TIMEOUT * 1e3:.0f} ms)')
+    assert stop_s <= TIMEOUT + 3 * TS + 0.1
+    diag = probe.diagnostics('puma_sim')
+    assert diag['message'].startswith('stale command') and diag['stale_events'] == '1'
+
+
+def test_supervisor_drives_path_speed_to_zero_on_stale_input_and_ramps_back_from_zero(launch):
+    group, probe = launch(DOMAIN + 5)
+    a_f, lambda_dot_d = 5.0, 2.0
+    group.start('sm_speed_supervisor', node_cmd('sm_speed_supervisor.node', ('mode', 'realtime'), ('sample_time', TS),
+                                                ('a_f', a_f), ('lambda_dot_d', lambda_dot_d),
+                                                ('stale_timeout', TIMEOUT), ('diagnostics_period', 0.1)))
+    speeds = probe.sub('path_speed', Float64)
+    probe.sub('/diagnostics', DiagnosticArray)
+    pub = [probe.pub('joint_speed_desired'), probe.pub('joint_speed_saturated')]
+    probe.wait_until(lambda: all(p.get_subscription_count() for p in pub) and len(speeds) > 5, what='supervisor up')
+
+    def pair(now):
+        for p in pub:
+            p.publish(js(now, velocity=[0.1] * 6))  # sigma = 0: u = 1, f_SM climbs
+
+    last = run_publisher(probe, TS, pair, 1.5)
+    probe.spin_for(0.5)
+    before = [m.data for t, m in speeds if t <= last]
+    assert max(before) > 0.8 * lambda_dot_d * (1 - (1 - a_f * TS) ** 100)  # it was well under way
+    zero_at = next(t for t, m in speeds if t > last and m.data == 0.0)
+    assert all(m.data == 0.0 for t, m in speeds if t >= zero_at)
+    stop_s = (zero_at - last) / 1e9
+    print(f'\nsupervisor: path speed 0 received {stop_s * 1e3:.1f} ms after the last pair '
+          f'(stale_timeout {TIMEOUT * 1e3:.0f} ms, includes one hop)')
+    assert stop_s <= TIMEOUT + 3 * TS + 0.15
+    diag = probe.diagnostics('speed supervisor')
+    assert diag['message'] == 'stale input' and diag['stale'] == 'True' and float(diag['f_sm']) == 0.0
+
+    resume = monotonic_ns()
+    run_publisher(probe, TS, pair, 1.0)
+    probe.spin_for(0.2)
+    after = [m.data for t, m in speeds if t > resume]
+    first = next(v for v in after if v > 0.0)
+    assert first <= a_f * TS * lambda_dot_d * (1 + 1e-9)  # one filter step from 0, no jump
+    ramp = [v for v in after if v > 0.0]
+    assert all(b >= a - 1e-12 for a, b in zip(ramp, ramp[1:]))  # monotone ramp while sigma = 0
+    assert ramp[-1] > 5 * first
+    probe.wait_until(lambda: probe.diagnostics('speed supervisor')['message'] == 'free-running', timeout=5.0,
+                     what='supervisor back to free-running')
+
+
+def test_controller_holds_lambda_on_stale_path_speed_and_commands_zero_on_stale_joint_states(launch):
+    group, probe = launch(DOMAIN + 6)
+    group.start('kinematic_controller', node_cmd('kinematic_controller.node', ('mode', 'realtime'),
+                                                 ('sample_time', TS), ('stale_timeout', TIMEOUT),
+                                                 ('diagnostics_period', 0.1)))
+    state = probe.sub('controller_state')
+    commands = probe.sub('joint_speed_saturated')
+    probe.sub('/diagnostics', DiagnosticArray)
+    pub_q, pub_speed = probe.pub('joint_states'), probe.pub('path_speed', Float64)
+    probe.wait_until(lambda: pub_q.get_subscription_count() and pub_speed.get_subscription_count()
+                     and probe.node.count_publishers('controller_state'), what='controller up')
+
+    def both(now):
+        pub_q.publish(js(now, position=Q_OK))
+        pub_speed.publish(Float64(data=1.0))
+
+    run_publisher(probe, TS, both, 0.8)
+    last_speed = run_publisher(probe, TS, lambda now: pub_q.publish(js(now, position=Q_OK)), 0.8)
+    held = [(t, m.position[0], m.position[1]) for t, m in state if t > last_speed - 400_000_000]
+    moving = [h for h in state if h[1].position[1] > 0.0]
+    assert moving, 'lambda never moved'
+    hold_from = next(t for t, lam, ld in held if ld == 0.0)
+    lam_held = [lam for t, lam, ld in held if t >= hold_from]
+    assert all(ld == 0.0 for t, lam, ld in held if t >= hold_from) and max(lam_held) - min(lam_held) < 1e-12
+    last_ok = max(t for t, m in state if m.position[1] > 0.0)
+    print(f'\ncontroller: lambda held from {(hold_from - last_ok) / 1e6:.1f} ms after the last moving sample '
+          f'(stale_timeout {TIMEOUT * 1e3:.0f} ms)')
+    assert probe.diagnostics('kinematic controller')['message'] == 'stale path_speed'
+
+    n_state = len(state)
+    last_q = monotonic_ns()
+    probe.spin_for(0.6)  # joint_states stop too
+    zeros = [(t, m) for t, m in commands if t > last_q and not any(m.velocity)]
+    assert len(zeros) > 10, 'no zero joint speed command'
+    assert len(state) - n_state <= 1  # no more samples computed: lambda held
+    stop_s = (zeros[0][0] - last_q) / 1e9
+    print(f'controller: zero joint speed command received {stop_s * 1e3:.1f} ms after the last joint state')
+    assert stop_s <= TIMEOUT + 3 * TS + 0.15
+    probe.wait_until(lambda: probe.diagnostics('kinematic controller')['message'] == 'stale joint_states',
+                     timeout=5.0, what='controller reports stale joint_states')
+
+
+# kill -9 mid-run (real time): the others hold safe; a restarted supervisor ramps from 0 ----------------------
+def realtime_graph(group, tmp_path):
+    from bringup_scripts.graph import node_parameters, params_yaml
+    from bringup_scripts.scenarios import paper_case
+    config = paper_case('regular', 4)
+    q0 = [1.1417, -0.6186, 0.0829, 0.1896, -0.6457, -0.0212]  # near the path start; the position loop pulls it on
+    params = node_parameters(config, q0, mode='realtime')
+    for node in params.values():
+        node.update(sample_time=TS, diagnostics_period=0.1)
+    params['puma_sim']['command_timeout'] = TIMEOUT
+    params['kinematic_controller']['stale_timeout'] = TIMEOUT
+    params['sm_speed_supervisor']['stale_timeout'] = TIMEOUT
+    path = tmp_path / 'params.yaml'
+    path.write_text(params_yaml(params))
+    argv = {'puma_sim': [PY, '-m', 'puma_sim.node', '--ros-args', '--params-file', str(path),
+                         '-r', 'joint_speed_command:=joint_speed_saturated'],
+            'kinematic_controller': [PY, '-m', 'kinematic_controller.node', '--ros-args', '--params-file', str(path)],
+            'sm_speed_supervisor': [PY, '-m', 'sm_speed_supervisor.node', '--ros-args', '--params-file', str(path)]}
+    for name, cmd in argv.items():
+        group.start(name, cmd)
+    return argv, params
+
+
+@pytest.mark.parametrize('victim', ['puma_sim', 'kinematic_controller', 'sm_speed_supervisor'])
+def test_kill_9_mid_run_the_others_hold_safe(launch, tmp_path, victim):
+    group, probe = launch(DOMAIN + 7 + ['puma_sim', 'kinematic_controller', 'sm_speed_supervisor'].index(victim))
+    argv, params = realtime_graph(group, tmp_path)
+    states = probe.sub('joint_states')
+    speeds = probe.sub('path_speed', Float64)
+    commands = probe.sub('joint_speed_saturated')
+    cstate = probe.sub('controller_state')
+    probe.sub('/diagnostics', DiagnosticArray)
+    probe.wait_until(lambda: any(m.data > 0.5 for _, m in speeds), timeout=60.0, what='the graph under way')
+    probe.spin_for(0.5)
+    noted = group.note_shm(every=0.0) or group.shm_seen[group.procs[victim].pid]
+    assert noted, 'no Fast DDS files noted for the victim'
+    t_kill = monotonic_ns()
+    os.kill(group.procs[victim].pid, signal.SIGKILL)
+    probe.spin_for(1.0)
+    settle = t_kill + int((TIMEOUT + 0.3) * 1e9)  # stale timeout plus transport and a few samples
+    assert group.procs[victim].poll() == -signal.SIGKILL
+    if victim == 'puma_sim':  # the controller commands zero, the supervisor stops the path
+        late = [m for t, m in commands if t > settle]
+        assert late and all(not any(m.velocity) for m in late)
+        assert [m.data for t, m in speeds if t > settle] and all(m.data == 0.0 for t, m in speeds if t > settle)
+        assert probe.diagnostics('kinematic controller')['message'] == 'stale joint_states'
+    if victim == 'kinematic_controller':  # the simulator stops the joints, the supervisor stops the path
+        late = [m for t, m in states if t > settle]
+        assert len(late) > 20 and all(not any(m.velocity) for m in late)
+        np.testing.assert_array_equal(late[0].position, late[-1].position)
+        assert all(m.data == 0.0 for t, m in speeds if t > settle)
+        assert probe.diagnostics('puma_sim')['message'].startswith('stale command')
+        assert probe.diagnostics('speed supervisor')['message'] == 'stale input'
+    if victim == 'sm_speed_supervisor':  # the controller holds lambda; restarted, the supervisor ramps from 0
+        late = [m.position for t, m in cstate if t > settle]
+        assert len(late) > 20 and all(p[1] == 0.0 for p in late) and late[0][0] == late[-1][0]
+        assert probe.diagnostics('kinematic controller')['message'] == 'stale path_speed'
+        t_restart = monotonic_ns()
+        group.start('sm_speed_supervisor', argv['sm_speed_supervisor'])
+        probe.wait_until(lambda: any(t > t_restart and m.data > 0.0 for t, m in speeds), timeout=60.0,
+                         what='path speed after the restart')
+        probe.spin_for(0.5)
+        after = [m.data for t, m in speeds if t > t_restart]
+        first = next(v for v in after if v > 0.0)
+        sup = params['sm_speed_supervisor']
+        assert first <= sup['a_f'] * TS * sup['lambda_dot_d'] * (1 + 1e-9)  # f_SM ramps from 0, no jump
+        lam = [m.position[0] for t, m in cstate if t > t_restart]
+        assert lam[-1] > lam[0]  # lambda moves again
+    for name, proc in group.procs.items():
+        if name != victim:
+            assert proc.poll() is None, f'{name} died after {victim} was killed'
+    group.stop_all()
+    removed = group.cleanup_shm()
+    in_use = shm_files_in_use()
+    assert all(not os.path.exists(f) or f in in_use for f in noted)
+    assert removed, 'the SIGKILLed process left nothing to clean up?'
+
+
+# kill -9 in a lock-step run through bringup: a clear report, no hang, /dev/shm cleaned ----------------------
+def children_of_this_process():
+    pids = set()
+    for task in os.listdir('/proc/self/task'):
+        try:
+            with open(f'/proc/self/task/{task}/children') as f:
+                pids.update(int(p) for p in f.read().split())
+        except OSError:
+            pass
+    return pids
+
+
+def cmdline(pid):
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as f:
+            return f.read().replace(b'\0', b' ').decode()
+    except OSError:
+        return ''
+
+
+@pytest.mark.parametrize('victim', ['puma_sim', 'sm_speed_supervisor', 'kinematic_controller'])
+def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
+    from bringup_scripts.graph import run_graph
+    from bringup_scripts.scenarios import paper_case
+    module = f'{victim}.node'
+    outcome = {}
+
+    def run():
+        try:
+            outcome['result'] = run_graph(paper_case('singular', 4), str(tmp_path), domain_id=DOMAIN + 10)
+        except Exception as exc:  # noqa: BLE001 - the test inspects it
+            outcome['error'] = exc
+
+    before = children_of_this_process()
+    thread = threading.Thread(target=run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 60.0
+    pid, files = None, set()
+    while time.monotonic() < deadline and not files:
+        for child in children_of_this_process() - before:
+            if module in cmdline(child):
+                pid = child
+                files = shm_files_of(child)
+        time.sleep(0.1)
+    assert pid and files, f'{victim} never came up with its Fast DDS files'
+    time.sleep(4.0)  # the lock-step run is under way (the barrier holds after ~2-4 s)
+    files |= shm_files_of(pid)
+    others = {c: shm_files_of(c) for c in children_of_this_process() - before if c != pid}
+    assert thread.is_alive(), f'the run ended before the kill: {outcome}'
+    t_kill = time.monotonic()
+    os.kill(pid, signal.SIGKILL)
+    thread.join(30.0)
+    assert not thread.is_alive(), 'bringup hangs after a node was killed'
+    print(f'\nbringup ({victim} killed): reported after {time.monotonic() - t_kill:.2f} s')
+    error = outcome.get('error')
+    assert isinstance(error, LaunchError), outcome
+    text = str(error)
+    print(text.splitlines()[0])
+    assert victim in text and 'killed by SIGKILL' in text and 'aborted' in text and 'now stopped' in text
+    assert not (children_of_this_process() - before) or all(
+        not cmdline(c) for c in children_of_this_process() - before)  # nothing of the run is left running
+    in_use = shm_files_in_use()
+    leftover = [f for f in files.union(*others.values()) if os.path.exists(f) and f not in in_use]
+    assert not leftover, leftover
