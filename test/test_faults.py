@@ -81,6 +81,11 @@ class Probe:
                     return dict({kv.key: kv.value for kv in status.values}, message=status.message)
         return None
 
+    def messages(self, name_part, since=0):
+        """Every /diagnostics message text of the statuses whose name contains ``name_part``, received after ``since``."""
+        return [s.message for t, msg in self.log.get('/diagnostics', []) if t > since
+                for s in msg.status if name_part in s.name]
+
     def set_parameters(self, node_name, **values):
         client = AsyncParameterClient(self.node, node_name)
         self.wait_until(lambda: client.services_are_ready(), what=f'{node_name} parameter services')
@@ -406,8 +411,7 @@ def test_supervisor_drives_path_speed_to_zero_on_stale_input_and_ramps_back_from
     ramp = [v for v in after if v > 0.0]
     assert all(b >= a - 1e-12 for a, b in zip(ramp, ramp[1:]))  # monotone ramp while sigma = 0
     assert ramp[-1] > 5 * first
-    probe.wait_until(lambda: probe.diagnostics('speed supervisor')['message'] == 'free-running', timeout=5.0,
-                     what='supervisor back to free-running')
+    assert 'free-running' in probe.messages('speed supervisor', since=resume)  # reported back while pairs came
 
 
 def test_controller_holds_lambda_on_stale_path_speed_and_commands_zero_on_stale_joint_states(launch):
@@ -426,25 +430,22 @@ def test_controller_holds_lambda_on_stale_path_speed_and_commands_zero_on_stale_
         pub_q.publish(js(now, position=Q_OK))
         pub_speed.publish(Float64(data=1.0))
 
-    run_publisher(probe, TS, both, 0.8)
-    last_speed = run_publisher(probe, TS, lambda now: pub_q.publish(js(now, position=Q_OK)), 0.8)
-    held = [(t, m.position[0], m.position[1]) for t, m in state if t > last_speed - 400_000_000]
-    moving = [h for h in state if h[1].position[1] > 0.0]
-    assert moving, 'lambda never moved'
-    hold_from = next(t for t, lam, ld in held if ld == 0.0)
-    lam_held = [lam for t, lam, ld in held if t >= hold_from]
-    assert all(ld == 0.0 for t, lam, ld in held if t >= hold_from) and max(lam_held) - min(lam_held) < 1e-12
-    last_ok = max(t for t, m in state if m.position[1] > 0.0)
-    print(f'\ncontroller: lambda held from {(hold_from - last_ok) / 1e6:.1f} ms after the last moving sample '
-          f'(stale_timeout {TIMEOUT * 1e3:.0f} ms)')
+    last_speed = run_publisher(probe, TS, both, 0.8)
+    last_q = run_publisher(probe, TS, lambda now: pub_q.publish(js(now, position=Q_OK)), 0.8)  # path_speed stops
+    assert any(m.position[1] == 1.0 for t, m in state if t < last_speed), 'lambda never moved'
+    hold_from = next(t for t, m in state if t > last_speed and m.position[1] == 0.0)
+    held = [m.position for t, m in state if t >= hold_from]
+    assert len(held) > 20 and all(p[1] == 0.0 for p in held) and held[0][0] == held[-1][0]  # lambda held
+    print(f'\ncontroller: lambda_dot 0 (lambda held) received {(hold_from - last_speed) / 1e6:.1f} ms after the '
+          f'last path_speed (stale_timeout {TIMEOUT * 1e3:.0f} ms, includes one hop)')
+    assert (hold_from - last_speed) / 1e9 <= TIMEOUT + 3 * TS + 0.15
     assert probe.diagnostics('kinematic controller')['message'] == 'stale path_speed'
 
-    n_state = len(state)
-    last_q = monotonic_ns()
-    probe.spin_for(0.6)  # joint_states stop too
+    n_state = len([t for t, m in state if t <= last_q])
+    probe.spin_for(0.6)  # joint_states stopped too
     zeros = [(t, m) for t, m in commands if t > last_q and not any(m.velocity)]
     assert len(zeros) > 10, 'no zero joint speed command'
-    assert len(state) - n_state <= 1  # no more samples computed: lambda held
+    assert len(state) - n_state <= TIMEOUT / TS + 2  # no samples once joint_states are stale
     stop_s = (zeros[0][0] - last_q) / 1e9
     print(f'controller: zero joint speed command received {stop_s * 1e3:.1f} ms after the last joint state')
     assert stop_s <= TIMEOUT + 3 * TS + 0.15
