@@ -515,10 +515,18 @@ def test_kill_9_mid_run_the_others_hold_safe(launch, tmp_path, victim):
         probe.wait_until(lambda: any(t > t_restart and m.data > 0.0 for t, m in speeds), timeout=60.0,
                          what='path speed after the restart')
         probe.spin_for(0.5)
-        after = [m.data for t, m in speeds if t > t_restart]
-        first = next(v for v in after if v > 0.0)
         sup = params['sm_speed_supervisor']
-        assert first <= sup['a_f'] * TS * sup['lambda_dot_d'] * (1 + 1e-9)  # f_SM ramps from 0, no jump
+        step = sup['a_f'] * TS
+        # What the controller used (what moves the robot): from 0, a few filter steps at most at first (a
+        # message or two may go out before the controller's subscription matched the new publisher), then
+        # never more than one filter step per sample (two if the controller ticked twice on one message).
+        used = [m.position[1] for t, m in cstate if t > t_restart]
+        first = next(v for v in used if v > 0.0)
+        assert first <= sup['lambda_dot_d'] * (1.0 - (1.0 - step) ** 5) * (1 + 1e-9), used[:20]
+        ramp = used[used.index(first):]
+        assert max(b - a for a, b in zip(ramp, ramp[1:])) <= 2 * step * sup['lambda_dot_d'] * (1 + 1e-9)
+        print(f'\nrestarted supervisor: first lambda_dot the controller used {first:.4f} '
+              f'(one filter step from 0: {step * sup["lambda_dot_d"]:.4f})')
         lam = [m.position[0] for t, m in cstate if t > t_restart]
         assert lam[-1] > lam[0]  # lambda moves again
     for name, proc in group.procs.items():

@@ -4,8 +4,12 @@ It pairs ``joint_speed_desired`` (q_dot_d) and ``joint_speed_saturated`` (q_dot_
 stamp, any number of joints and any joint names (the two must agree), and publishes the
 conditioned path speed ``path_speed`` = f_SM * lambda_dot_d for the controller's next sample.
 Lock-step: one ``path_speed`` per pair, as soon as the pair is complete. Real time: a wall-clock
-timer at ``sample_time`` publishes the latest value and, when no pair arrived for
-``stale_timeout``, drives the path speed to 0 and restarts f_SM from 0 when pairs return.
+timer at ``sample_time`` updates f_SM with the newest pair (once per tick) and publishes it; when
+no pair arrived for ``stale_timeout`` it drives the path speed to 0, and f_SM restarts from 0 when
+pairs return.
+
+Real time also restarts f_SM from 0 when a new subscriber matches ``path_speed``: after a restart
+of this node the controller's pairs can arrive before this node's answers reach the controller.
 
 Every input goes through ``validation.check_vector`` (names, lengths, finite, ``input_limit``,
 strictly increasing stamps); a rejected message is counted per topic and reason in /diagnostics
@@ -97,6 +101,8 @@ class SupervisorNode(Node):
         self.window_pairs = 0
         self.stale = False
         self.stale_events = 0
+        self.speed_subscribers = 0
+        self.latest_pair = None     # realtime: the newest complete pair, used by the next tick
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.freshness = validation.Freshness(self.stale_timeout_ns())
         self.create_timer(p['diagnostics_period'], self.publish_diagnostics, clock=self.steady)
@@ -158,6 +164,12 @@ class SupervisorNode(Node):
         if self.joint_names is None:
             self.joint_names = list(desired.name)
         self.last_stamp_ns = stamp_ns
+        if self.mode == 'realtime':
+            # The tick applies eq. (22) once per sample to the latest pair: a burst of queued pairs
+            # (e.g. right after a restart) must not advance f_SM by many samples at once.
+            self.latest_pair = (stamp_ns, desired, saturated)
+            self.freshness.touch(self.steady.now().nanoseconds)
+            return
         self.process_pair(stamp_ns, desired, saturated)
 
     def process_pair(self, stamp_ns, desired, saturated):
@@ -205,8 +217,19 @@ class SupervisorNode(Node):
         return self.stale
 
     def on_tick(self):
-        if self.check_stale() or self.pairs == 0:
+        self.check_stale()
+        if self.latest_pair is not None:
+            pair, self.latest_pair = self.latest_pair, None
+            self.process_pair(*pair)
+        if self.stale or self.pairs == 0:
             self.core.reset(0.0)  # drive lambda_dot to 0 while there is nothing fresh
+        # A consumer that just matched (e.g. the controller after this node restarted: discovery is not
+        # symmetric, the pairs may have arrived for a while already) gets a ramp from 0, not a jump.
+        subscribers = self.speed_pub.get_subscription_count()
+        if subscribers > self.speed_subscribers and self.core.f_sm > 0.0:
+            self.core.reset(0.0)
+            self.get_logger().info('new path_speed subscriber: f_SM restarts from 0')
+        self.speed_subscribers = subscribers
         self.speed_pub.publish(Float64(data=self.checked(self.core.lambda_dot)))
 
     def status(self):
