@@ -68,7 +68,8 @@ floats = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
                    st.sampled_from([0.0, 1e-12, -1e-12, 1e6, -1e6, 1e7, 1e300, math.nan, math.inf, -math.inf]))
 good_speeds = st.lists(st.floats(-10.0, 10.0), min_size=6, max_size=6)
 any_speeds = st.one_of(good_speeds, good_speeds, st.lists(floats, max_size=9))
-any_names = st.one_of(st.just(NAMES), st.just(NAMES), st.just(NAMES), st.just([]), st.lists(st.sampled_from(NAMES + ['x']), max_size=7))
+any_names = st.one_of(st.just(NAMES), st.just(NAMES), st.just(NAMES), st.just([]),
+                      st.lists(st.sampled_from(NAMES + ['x']), max_size=7))
 stamp_moves = st.sampled_from(['next'] * 6 + ['repeat', 'back', 'jump'])
 # One op: (kind, payload). 'pair': both halves with the same stamp (sigma = 0 if equal, else not);
 # 'half': one input only; 'param': a live lambda_dot_d change (or an invalid one, refused).

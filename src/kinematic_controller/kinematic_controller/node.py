@@ -237,6 +237,7 @@ class KinematicControllerNode(Node):
         now = self.now_ns()
         if self.state_fresh.stale(now):
             self.set_stale('joint_states')
+            self.last_state_stamp = None  # stamp order starts afresh (a restarted simulator)
             self.zero_commands += 1
             zero = np.zeros(kinematics.N_JOINTS)
             self.saturated_pub.publish(ros_io.joint_state(now, self.joint_names, velocity=zero))

@@ -5,7 +5,8 @@ Lock-step protocol (mode ``lockstep``): once the start barrier holds, publish ``
 sample's time advances the plant one sample and publishes ``/clock`` and ``joint_states`` for the
 next one. Nothing advances without a command, so the run is identical whatever the CPU load.
 Real time (mode ``realtime``): a wall-clock timer at ``sample_time`` integrates the latest command
-(zero once it is older than ``command_timeout``) and publishes ``joint_states``.
+(zero once it is older than ``command_timeout``: its stamp is that of the joint state it answers,
+on this node's steady clock) and publishes ``joint_states``.
 
 Commands go through ``sm_speed_supervisor.validation`` (joint names, 6 finite speeds within
 ``command_limit``, stamps: lock-step exactly the current sample's, real time not going back);
@@ -215,11 +216,17 @@ class PumaSimNode(Node):
         rejection = validation.check_vector(msg.velocity, msg.name, stamp_ns, expected_names=self.joint_names,
                                             bound=self.live['command_limit'], last_stamp_ns=self.last_command_stamp,
                                             allow_repeat=self.mode == 'realtime', expected_stamp_ns=expected_ns)
+        now = self.now_ns()
+        if rejection is None and self.mode == 'realtime' and stamp_ns > now:
+            rejection = validation.Rejection('stamp_unexpected', f'stamp {stamp_ns} ns is ahead of this '
+                                                                 f'simulator\'s clock ({now} ns)')
         if rejection is not None:
             self.monitor.reject('joint_speed_command', rejection)
             return
         self.last_command_stamp = stamp_ns
-        self.command_fresh.touch(self.now_ns())
+        # Real time: a command is as old as the joint state it answers (its stamp, our steady clock), so one
+        # that waited in a queue (a stalled process) is not taken as fresh.
+        self.command_fresh.touch(stamp_ns if self.mode == 'realtime' else now)
         velocity = np.asarray(msg.velocity, dtype=float)
         if self.mode == 'realtime':
             self.last_command = velocity

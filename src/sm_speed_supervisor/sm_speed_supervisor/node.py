@@ -64,7 +64,7 @@ LIVE = ('a_f', 'lambda_dot_d', 'sigma_tolerance', 'stale_timeout', 'lockstep_sta
 
 
 def check_node_parameters(values, sample_time):
-    """Every supervisor parameter (the core's through ``check_parameters``); raises ValueError saying what is allowed."""
+    """Every supervisor parameter (the core's via ``check_parameters``); ValueError says what is allowed."""
     check_parameters(values['a_f'], sample_time, values['lambda_dot_d'], values['sigma_tolerance'])
     for name in ('stale_timeout', 'lockstep_stale_timeout', 'input_limit'):
         validation.check_positive(name, values[name])
@@ -210,6 +210,10 @@ class SupervisorNode(Node):
             self.stale_events += 1
             if self.mode == 'realtime':
                 self.core.reset(0.0)
+                # Start the stamp order afresh: a restarted controller, or one bogus future stamp, must not
+                # lock the inputs out for longer than the timeout.
+                self.last_stamp_ns, self.last_input_stamp, self.latest_pair = None, [None, None], None
+                self.pending.clear()
                 self.get_logger().warning(f'inputs stale for {self.live["stale_timeout"]} s: path speed 0')
             else:
                 self.get_logger().warning(f'no pair for {self.live["lockstep_stale_timeout"]} s: lock-step loop '
