@@ -226,9 +226,9 @@ class KinematicControllerNode(Node):
             self.get_logger().warning(f'{what} stale: ' + (
                 'zero joint speed command, lambda held' if what == 'joint_states' and self.mode == 'realtime' else
                 'lambda held (lambda_dot = 0)' if self.mode == 'realtime' else
-                'lock-step loop paused (nothing moves until it arrives)'))
+                'lock-step loop paused (nothing moves until it arrives)'), throttle_duration_sec=1.0)
         else:
-            self.get_logger().info(f'{self.stale} is back')
+            self.get_logger().info(f'{self.stale} is back', throttle_duration_sec=1.0)
         self.stale = what
 
     def on_tick(self):

@@ -172,9 +172,10 @@ class PumaSimNode(Node):
         if stale:
             self.stale_events += 1
             self.get_logger().warning('joint_speed_command stale: ' + (
-                'joints stopped (zero speed)' if self.mode == 'realtime' else 'plant holds (lock-step paused)'))
+                'joints stopped (zero speed)' if self.mode == 'realtime' else 'plant holds (lock-step paused)'),
+                throttle_duration_sec=1.0)
         else:
-            self.get_logger().info('joint_speed_command is back')
+            self.get_logger().info('joint_speed_command is back', throttle_duration_sec=1.0)
 
     # lock-step -------------------------------------------------------------------------------
     def check_barrier(self):

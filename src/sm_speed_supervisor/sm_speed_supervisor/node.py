@@ -178,9 +178,9 @@ class SupervisorNode(Node):
             self.stale = False
             if self.mode == 'realtime':  # inputs are back: restart from a safe state, f_SM ramps up from 0
                 self.core.reset(0.0)
-                self.get_logger().info('inputs are back: f_SM restarts from 0')
+                self.get_logger().info('inputs are back: f_SM restarts from 0', throttle_duration_sec=1.0)
             else:  # sim time did not move while the loop was paused: continue where it stopped
-                self.get_logger().info('inputs are back: the lock-step loop continues')
+                self.get_logger().info('inputs are back: the lock-step loop continues', throttle_duration_sec=1.0)
         self.freshness.touch(now)
         lambda_dot = self.checked(self.core.update(desired.velocity, saturated.velocity))
         self.pairs += 1
@@ -214,10 +214,11 @@ class SupervisorNode(Node):
                 # lock the inputs out for longer than the timeout.
                 self.last_stamp_ns, self.last_input_stamp, self.latest_pair = None, [None, None], None
                 self.pending.clear()
-                self.get_logger().warning(f'inputs stale for {self.live["stale_timeout"]} s: path speed 0')
+                self.get_logger().warning(f'inputs stale for {self.live["stale_timeout"]} s: path speed 0',
+                                          throttle_duration_sec=1.0)
             else:
                 self.get_logger().warning(f'no pair for {self.live["lockstep_stale_timeout"]} s: lock-step loop '
-                                          'paused (nothing moves until the next pair)')
+                                          'paused (nothing moves until the next pair)', throttle_duration_sec=1.0)
         return self.stale
 
     def on_tick(self):
@@ -232,7 +233,7 @@ class SupervisorNode(Node):
         subscribers = self.speed_pub.get_subscription_count()
         if subscribers > self.speed_subscribers and self.core.f_sm > 0.0:
             self.core.reset(0.0)
-            self.get_logger().info('new path_speed subscriber: f_SM restarts from 0')
+            self.get_logger().info('new path_speed subscriber: f_SM restarts from 0', throttle_duration_sec=1.0)
         self.speed_subscribers = subscribers
         self.speed_pub.publish(Float64(data=self.checked(self.core.lambda_dot)))
 
