@@ -629,7 +629,7 @@ def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
     error = outcome.get('error')
     assert isinstance(error, LaunchError), outcome
     text = str(error)
-    print(text.splitlines()[0])
+    print(text)
     assert victim in text and 'killed by SIGKILL' in text and 'aborted' in text and 'now stopped' in text
     assert not (children_of_this_process() - before) or all(
         not cmdline(c) for c in children_of_this_process() - before)  # nothing of the run is left running
