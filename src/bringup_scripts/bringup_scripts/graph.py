@@ -6,6 +6,12 @@ Processes (each its own PID, on the run's own ROS domain, localhost-only discove
 In lock-step the simulator holds sample 0 until every recorded topic has all its subscribers
 (the start barrier), so the bag holds every message published.
 
+Real time (``mode='realtime'``): the simulator ticks on its own deadlines, the controller and
+supervisor answer each message at once (``RealtimeOptions.trigger``); the per-sample topics the loop
+does not need (ee_pose, supervisor_state, optionally controller_state) can be published every N-th
+sample only, the recorder left out, and the processes given a nice value or CPUs. The simulator's
+own figures (rate, periods, deadline misses, skipped samples) come back in ``extra['realtime']``.
+
 If a process dies or hangs mid-run, the others hold safe (lock-step: nothing advances without
 the dead one; real time: their stale-input timeouts stop the robot), and the run ends with a
 ``LaunchError`` that names the process and how it ended and lists how every other one was
@@ -15,6 +21,8 @@ stopped; shared-memory files the dead processes left in /dev/shm are removed.
 import json
 import os
 import sys
+from dataclasses import dataclass
+from typing import Optional
 
 import yaml
 
@@ -39,7 +47,19 @@ SUPERVISOR_TOPICS = {
 }
 
 
-def node_parameters(config, q0, mode='lockstep'):
+@dataclass(frozen=True)
+class RealtimeOptions:
+    """How the real-time graph runs (lock-step ignores all of it)."""
+
+    trigger: str = 'event'        #: controller/supervisor: 'event' (answer at once) or 'timer' (own 1/Ts timer)
+    decimation: int = 1           #: ee_pose and supervisor_state every N-th sample
+    state_decimation: int = 1     #: controller_state every N-th sample (the bag's trace then has every N-th)
+    record: bool = True           #: start the recorder (without it there is no bag and no trace)
+    nice: Optional[int] = None    #: nice value for the three nodes (negative needs root)
+    cpus: Optional[dict] = None   #: {process name: [cpu, ...]} affinity
+
+
+def node_parameters(config, q0, mode='lockstep', realtime=None):
     """``{node_name: {parameter: value}}`` for one case (what config/*.yaml files hold)."""
     n = kinematics.N_JOINTS
     sim = {'mode': mode, 'sample_time': config.sample_time, 'initial_pose': list(config.robot_start),
@@ -57,6 +77,12 @@ def node_parameters(config, q0, mode='lockstep'):
     if config.supervised:
         params['sm_speed_supervisor'] = {'mode': mode, 'sample_time': config.sample_time, 'a_f': config.a_f,
                                          'lambda_dot_d': config.lambda_dot}
+    if mode == 'realtime' and realtime is not None:
+        sim['pose_decimation'] = realtime.decimation
+        controller.update(realtime_trigger=realtime.trigger, state_decimation=realtime.state_decimation)
+        if config.supervised:
+            params['sm_speed_supervisor'].update(realtime_trigger=realtime.trigger,
+                                                 state_decimation=realtime.decimation)
     return params
 
 
@@ -75,8 +101,11 @@ def start_barrier(config):
     return [f'{topic}:{n}' for topic, n in counts.items()]
 
 
-def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None):
-    """Run ``config`` through the graph; returns ``(trace, {'bag': path, 'domain_id': id})``."""
+def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None, realtime=None):
+    """Run ``config`` through the graph; returns ``(trace, {'bag': path, 'domain_id': id})``.
+
+    ``realtime``: :class:`RealtimeOptions` (default ones if None); with ``record=False`` the trace is None.
+    """
     from .batch import initial_joints
     run_dir = os.path.join(out_dir, 'runs', config.name)
     bag_dir = os.path.join(out_dir, 'bags', config.name)
@@ -85,7 +114,9 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None):
         import shutil
         shutil.rmtree(bag_dir)
     q0 = initial_joints(config)  # IK once here, so the simulator starts without the toolbox
-    params = node_parameters(config, q0, mode)
+    realtime = realtime or RealtimeOptions()
+    record_bag = mode == 'lockstep' or realtime.record
+    params = node_parameters(config, q0, mode, realtime)
     if mode == 'lockstep':
         params['puma_sim']['start_barrier'] = start_barrier(config)
     params_file = os.path.join(run_dir, 'params.yaml')
@@ -103,18 +134,21 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None):
         record += ['--topic', f'{topic}:{type_name}']
     if mode == 'lockstep':
         record += ['--use-sim-time']
-    group.start('sm_record', record)
+    if record_bag:
+        group.start('sm_record', record)
     group.start('puma_sim', [py, '-m', 'puma_sim.node', *ros_args, '-r', 'joint_speed_command:=joint_speed_saturated'])
     if config.supervised:
         group.start('sm_speed_supervisor', [py, '-m', 'sm_speed_supervisor.node', *ros_args])
     group.start('kinematic_controller', [py, '-m', 'kinematic_controller.node', *ros_args])
+    if mode == 'realtime':
+        set_priorities(group, realtime)
     expected = config.max_time / config.sample_time
     timeout = timeout or 60.0 + expected / 200.0  # generous: well below 1 ms per sample is normal
-    order = ['kinematic_controller', 'sm_speed_supervisor', 'puma_sim', 'sm_record']
+    order = [n for n in ('kinematic_controller', 'sm_speed_supervisor', 'puma_sim', 'sm_record') if n in group.procs]
     try:
         group.wait_for('kinematic_controller', timeout, watch=[n for n in group.procs if n != 'kinematic_controller'])
         # The controller flushed its publishers before exiting; let the others finish, the recorder last.
-        group.stop_all(['sm_speed_supervisor', 'puma_sim', 'sm_record'])
+        group.stop_all([n for n in order if n != 'kinematic_controller'])
     except LaunchError as exc:
         alive = [n for n in order if n in group.procs and group.procs[n].poll() is None]
         group.stop_all(order, timeout=3.0)
@@ -127,13 +161,50 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None):
         if removed:
             print(f'bringup: removed {len(removed)} Fast DDS shared-memory files left by dead processes',
                   file=sys.stderr)
+    extra = {'domain_id': domain_id, 'mode': mode}
+    if mode == 'realtime':
+        extra['realtime'] = realtime_stats(os.path.join(group.log_dir, 'puma_sim.log'))
+    if not record_bag:
+        return None, extra
     if group.procs['sm_record'].returncode != 0:
         raise group.failure('sm_record', 'did not close the bag cleanly')
     trace = trace_from_bag(bag_dir, strict=mode == 'lockstep')
-    extra = {'bag': bag_dir, 'domain_id': domain_id, 'mode': mode, 'incomplete_samples': trace.skipped_samples}
-    if mode == 'realtime':
+    extra.update(bag=bag_dir, incomplete_samples=trace.skipped_samples)
+    if mode == 'realtime' and realtime.state_decimation == 1:
         extra['period_stats_s'] = period_stats(trace['t'])
     return trace, extra
+
+
+def set_priorities(group, realtime):
+    """Nice value and CPU affinity of the three nodes (only processes this group started, by PID)."""
+    for name, proc in group.procs.items():
+        if name == 'sm_record':
+            continue
+        try:  # every thread there is now; the ones created later inherit
+            tids = [int(t) for t in os.listdir(f'/proc/{proc.pid}/task')]
+        except OSError:
+            tids = [proc.pid]
+        for tid in tids:
+            if realtime.nice is not None:
+                os.setpriority(os.PRIO_PROCESS, tid, realtime.nice)
+            if realtime.cpus and name in realtime.cpus:
+                os.sched_setaffinity(tid, realtime.cpus[name])
+
+
+#: The line the real-time simulator prints at exit.
+REALTIME_STATS = 'REALTIME_STATS '
+
+
+def realtime_stats(log_path):
+    """The simulator's ``REALTIME_STATS`` figures (ticks, rate, periods, misses, skipped), {} if absent."""
+    try:
+        with open(log_path, encoding='utf-8', errors='replace') as f:
+            for line in f:
+                if line.startswith(REALTIME_STATS):
+                    return json.loads(line[len(REALTIME_STATS):])
+    except (OSError, ValueError):
+        pass
+    return {}
 
 
 def period_stats(t):

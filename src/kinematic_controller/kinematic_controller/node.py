@@ -3,7 +3,9 @@
 Lock-step: sample k is computed when ``joint_states`` stamped k*Ts has arrived and, with
 ``path_speed_source: topic``, the k-th ``path_speed`` message (the supervisor answers each
 sample's joint-speed pair with the path speed of the next sample; sample 0 uses 0, i.e. f_SM(0) = 0).
-Real time: a wall-clock timer at ``sample_time`` uses the latest joint state and path speed.
+Real time: each joint_states is answered at once with the latest path speed
+(``realtime_trigger: event``, the simulator is the time master), or a wall-clock timer at
+``sample_time`` uses the latest joint state and path speed (``timer``).
 When lambda reaches its end the node logs it, flushes its publishers and exits with code 0.
 
 Inputs go through ``sm_speed_supervisor.validation`` (joint names, 6 finite positions within
@@ -66,6 +68,10 @@ PARAMETERS = [
                  'is reported stale in /diagnostics', float_range=(1e-3, 3600.0)),
     ros_io.Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', float_range=(0.01, 60.0),
                  read_only=True),
+    ros_io.Param('realtime_trigger', 'event', "realtime: 'event' (answer each joint_states at once) or 'timer' "
+                 '(own wall-clock timer at sample_time)', read_only=True),
+    ros_io.Param('state_decimation', 1, 'realtime: publish controller_state every N-th sample only (lock-step: '
+                 'every one)', int_range=(1, 1000000), read_only=True),
 ]
 LIVE = ('position_limit', 'path_speed_limit', 'stale_timeout', 'lockstep_stale_timeout')
 TOPICS = [('sub', 'joint_states', 'sensor_msgs/msg/JointState (position)'),
@@ -83,6 +89,7 @@ STATE_NAMES = (['lambda', 'lambda_dot', 'f_dir', 'abs_det']
 def check_node_parameters(p):
     """The controller's own parameter rules (the cores check the rest); raises ValueError saying what is allowed."""
     for key, allowed in (('mode', ros_io.MODES), ('path_speed_source', ('topic', 'constant')),
+                         ('realtime_trigger', ros_io.TRIGGERS),
                          ('saturation', SATURATION_MODES), ('path_orientation', ORIENTATIONS)):
         if p[key] not in allowed:
             raise ValueError(f'{key} must be one of {allowed}, got {p[key]!r}')
@@ -121,7 +128,7 @@ class KinematicControllerNode(Node):
         self.saturated_pub = self.create_publisher(JointState, 'joint_speed_saturated', ros_io.STREAM_QOS)
         self.state_pub = self.create_publisher(JointState, 'controller_state', ros_io.STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', ros_io.DIAGNOSTICS_QOS)
-        self.create_subscription(JointState, 'joint_states', self.on_joint_states, ros_io.STREAM_QOS)
+        self.state_sub = self.create_subscription(JointState, 'joint_states', self.on_joint_states, ros_io.STREAM_QOS)
         if self.use_topic:
             self.create_subscription(Float64, 'path_speed', self.on_path_speed, ros_io.STREAM_QOS)
         self.pending_state = None       # lockstep: joint_states waiting for its path speed
@@ -140,8 +147,13 @@ class KinematicControllerNode(Node):
         self.stale = ''                  # '' or the stale input's name
         self.stale_events = 0
         self.zero_commands = 0
+        self.dropped_states = 0          # realtime event: queued joint_states skipped for a newer one
         self.create_timer(p['diagnostics_period'], self.publish_diagnostics, clock=self.steady)
-        if self.mode == 'realtime':
+        self.event_driven = self.mode == 'realtime' and p['realtime_trigger'] == 'event'
+        self.state_decimation = p['state_decimation'] if self.mode == 'realtime' else 1
+        if self.event_driven:  # a watchdog only: stale joint_states -> zero command
+            self.create_timer(p['stale_timeout'] / 2.0, self.on_watchdog, clock=self.steady)
+        elif self.mode == 'realtime':
             self.create_timer(p['sample_time'], self.on_tick, clock=self.steady)
         else:
             self.create_timer(min(0.1, p['lockstep_stale_timeout'] / 4.0), self.check_lockstep_stale,
@@ -173,6 +185,9 @@ class KinematicControllerNode(Node):
         return ros_io.ACCEPT
 
     def on_joint_states(self, msg):
+        if self.event_driven:
+            msg, dropped = ros_io.take_newest(self.state_sub, msg)
+            self.dropped_states += dropped
         stamp_ns = ros_io.stamp_to_ns(msg.header.stamp)
         rejection = validation.check_vector(msg.position, msg.name, stamp_ns, field='position',
                                             expected_names=self.joint_names, bound=self.live['position_limit'],
@@ -185,6 +200,8 @@ class KinematicControllerNode(Node):
         q = np.asarray(msg.position, dtype=float)
         if self.mode == 'realtime':
             self.latest_state = (stamp_ns, q)
+            if self.event_driven:
+                self.on_tick()
             return
         self.pending_state = (stamp_ns, q)
         self.try_step()
@@ -246,6 +263,10 @@ class KinematicControllerNode(Node):
         speed = (0.0 if speed_stale else self.latest_speed) if self.use_topic else self.constant_speed
         self.step(self.latest_state[0], self.latest_state[1], speed)
 
+    def on_watchdog(self):
+        if self.latest_state is not None and self.state_fresh.stale(self.now_ns()):
+            self.on_tick()
+
     def check_lockstep_stale(self):
         if self.done or self.samples == 0:
             return
@@ -266,6 +287,8 @@ class KinematicControllerNode(Node):
         self.progress.touch(self.now_ns())
         self.desired_pub.publish(ros_io.joint_state(stamp_ns, self.joint_names, velocity=out.q_dot_d))
         self.saturated_pub.publish(ros_io.joint_state(stamp_ns, self.joint_names, velocity=out.q_dot_ds))
+        if (self.samples - 1) % self.state_decimation:
+            return
         values = np.concatenate([[out.lam, out.lambda_dot, out.f_dir, out.abs_det], out.p_ref, out.error])
         self.state_pub.publish(ros_io.joint_state(stamp_ns, STATE_NAMES, position=values))
 
@@ -291,6 +314,7 @@ class KinematicControllerNode(Node):
             return 'none' if a is None else f'{a / 1e9:.4f}'
         values = [('samples', self.samples), ('lambda', self.core.lam), ('stale', self.stale or 'none'),
                   ('stale_events', self.stale_events), ('zero_commands', self.zero_commands),
+                  ('dropped_joint_states', self.dropped_states),
                   ('joint_states_age_s', age(self.state_fresh)), ('path_speed_age_s', age(self.speed_fresh))]
         self.diag_pub.publish(ros_io.diagnostics(self, 'kinematic controller', level, message,
                                                  values + self.monitor.key_values()))

@@ -4,8 +4,13 @@ Lock-step protocol (mode ``lockstep``): once the start barrier holds, publish ``
 ``joint_states`` for sample 0; from then on, each ``joint_speed_command`` stamped with the current
 sample's time advances the plant one sample and publishes ``/clock`` and ``joint_states`` for the
 next one. Nothing advances without a command, so the run is identical whatever the CPU load.
-Real time (mode ``realtime``): a wall-clock timer at ``sample_time`` integrates the latest command
-(zero once it is older than ``command_timeout``) and publishes ``joint_states``.
+Real time (mode ``realtime``): the simulator is the graph's only time master. A tick loop on
+absolute steady-clock deadlines k*Ts (sleeping, and spinning the executor for commands in between)
+integrates the latest command (zero once it is older than ``command_timeout``) and publishes
+``joint_states``; the controller and supervisor answer each joint_states at once. A tick whose
+command does not answer the previous joint_states is a deadline miss; periods the loop overran
+are integrated with the held command and counted as skipped. The figures are in /diagnostics and
+printed as one ``REALTIME_STATS {json}`` line at exit.
 
 Commands go through ``sm_speed_supervisor.validation`` (joint names, 6 finite speeds within
 ``command_limit``, stamps: lock-step exactly the current sample's, real time not going back);
@@ -13,8 +18,10 @@ rejections are counted per reason in /diagnostics. Lock-step: no command for
 ``lockstep_stale_timeout`` (steady clock) is reported stale; the plant does not move meanwhile.
 """
 
+import json
 import math
 import sys
+import time
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -54,6 +61,8 @@ PARAMETERS = [
                  'stale in /diagnostics', float_range=(1e-3, 3600.0)),
     ros_io.Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', float_range=(0.01, 60.0),
                  read_only=True),
+    ros_io.Param('pose_decimation', 1, 'realtime: publish ee_pose every N-th sample only (lock-step: every one)',
+                 int_range=(1, 1000000), read_only=True),
 ]
 LIVE = ('command_timeout', 'command_limit', 'lockstep_stale_timeout')
 TOPICS = [('sub', 'joint_speed_command', 'sensor_msgs/msg/JointState (velocity)'),
@@ -90,6 +99,62 @@ def rotation_to_quaternion(rot):
     q[j] = (rot[j, i] + rot[i, j]) / s
     q[k] = (rot[k, i] + rot[i, k]) / s
     return tuple(q)
+
+
+#: Real-time loop: stop spinning this long before a deadline and sleep to it (spin_once overshoots).
+SPIN_MARGIN_NS = 150_000
+
+
+def set_timer_slack_ns(ns):
+    """prctl(PR_SET_TIMERSLACK): how late the kernel may wake this thread from a sleep (Linux only)."""
+    try:
+        import ctypes
+        ctypes.CDLL(None, use_errno=True).prctl(29, ctypes.c_ulong(ns), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
+
+
+class RealtimeStats:
+    """Real-time tick record: periods, deadline misses (the command did not answer the previous
+    joint_states in time), skipped samples (whole periods the loop overran).
+
+    Counted from the first command on; ticks after the last on-time command (the run is over) are
+    left out of the summary.
+    """
+
+    def __init__(self):
+        self.ticks = 0
+        self.times = []     # steady ns of each counted tick
+        self.missed = []    # tick index of each deadline miss
+        self.skipped = []   # (tick index, samples skipped before it)
+        self.last_on_time = None
+
+    def tick(self, now, on_time, skipped, commanded):
+        self.ticks += 1
+        if not commanded:
+            return
+        i = len(self.times)
+        self.times.append(now)
+        if on_time:
+            self.last_on_time = i
+        else:
+            self.missed.append(i)
+        if skipped:
+            self.skipped.append((i, skipped))
+
+    def summary(self):
+        end = -1 if self.last_on_time is None else self.last_on_time
+        times = np.asarray(self.times[:end + 1], dtype=float) / 1e9
+        periods = np.diff(times)
+        out = {'ticks': int(times.size), 'deadline_misses': sum(1 for i in self.missed if i <= end),
+               'skipped_samples': sum(n for i, n in self.skipped if i <= end)}
+        if periods.size:
+            to_unix = (time.time_ns() - time.monotonic_ns()) / 1e9  # so others can line up CPU readings
+            out.update(t_first_unix=float(times[0] + to_unix), t_last_unix=float(times[-1] + to_unix),
+                       rate_hz=float(periods.size / (times[-1] - times[0])),
+                       period_p50_s=float(np.percentile(periods, 50)),
+                       period_p99_s=float(np.percentile(periods, 99)), period_max_s=float(periods.max()))
+        return out
 
 
 class PumaSimNode(Node):
@@ -137,9 +202,11 @@ class PumaSimNode(Node):
                               clock=self.steady)
         else:
             self.last_command = np.zeros(kinematics.N_JOINTS)
-            self.create_timer(p['sample_time'], self.on_tick, clock=self.steady)
+            self.pose_decimation = p['pose_decimation']
+            self.rt = RealtimeStats()
+            self.last_state_stamp = None
+            self.spin_loop = self.realtime_loop  # ros_io.spin runs it instead of its own loop
             self.started = True
-            self.publish_state(self.now_ns())
         self.get_logger().info(f'{self.mode} at Ts={p["sample_time"]} s, q(0)={np.round(q0, 4).tolist()}')
 
     @property
@@ -196,8 +263,10 @@ class PumaSimNode(Node):
         self.clock_pub.publish(clock)
         self.publish_state(stamp_ns)
 
-    def publish_state(self, stamp_ns):
+    def publish_state(self, stamp_ns, pose=True):
         self.state_pub.publish(ros_io.joint_state(stamp_ns, self.joint_names, self.plant.q, self.plant.q_dot))
+        if not pose:
+            return
         transform = kinematics.fkine(self.plant.q)
         pose = PoseStamped()
         ros_io.set_stamp(pose.header.stamp, stamp_ns)
@@ -233,13 +302,38 @@ class PumaSimNode(Node):
             self.set_stale(True)
 
     # real time -------------------------------------------------------------------------------
-    def on_tick(self):
-        now = self.now_ns()
+    def realtime_loop(self, executor):
+        """Tick on absolute deadlines; between ticks, spin for commands until the deadline is near."""
+        set_timer_slack_ns(1)  # nanosleep wakes up ~50 us late with the default slack
+        period = self.sample_ns
+        deadline = time.monotonic_ns()  # the steady clock of rclpy's STEADY_TIME
+        while ros_io.ok(self):
+            remaining = deadline - time.monotonic_ns()
+            if remaining > SPIN_MARGIN_NS:
+                executor.spin_once(timeout_sec=(remaining - SPIN_MARGIN_NS) / 1e9)
+                continue
+            if remaining > 0:
+                time.sleep(remaining / 1e9)
+            now = time.monotonic_ns()
+            behind = (now - deadline) // period  # whole periods overrun: skipped samples
+            deadline += (behind + 1) * period
+            self.on_tick(now, 1 + behind)
+
+    def on_tick(self, now, steps=1):
         # Before the first command, and once the last one is older than command_timeout: stand still.
         fresh = self.command_fresh.last_ns is not None and not self.command_fresh.stale(now)
         self.set_stale(self.command_fresh.last_ns is not None and not fresh)
-        self.plant.step(self.last_command if fresh else np.zeros(kinematics.N_JOINTS))
-        self.publish_state(now)
+        on_time = self.last_state_stamp is not None and self.last_command_stamp == self.last_state_stamp
+        self.rt.tick(now, on_time, steps - 1, self.command_fresh.last_ns is not None)
+        command = self.last_command if fresh else np.zeros(kinematics.N_JOINTS)
+        for _ in range(steps):  # a skipped sample: the held command acts for it too
+            self.plant.step(command)
+        self.last_state_stamp = now
+        self.publish_state(now, pose=self.rt.ticks % self.pose_decimation == 0)
+
+    def close(self):
+        if self.mode == 'realtime':
+            print('REALTIME_STATS ' + json.dumps(self.rt.summary()), flush=True)
 
     def publish_diagnostics(self):
         if not self.started:
@@ -255,6 +349,8 @@ class PumaSimNode(Node):
         values = [('steps', self.plant.step_count), ('sim_time_s', self.plant.time), ('stale', self.stale),
                   ('stale_events', self.stale_events),
                   ('command_age_s', 'none' if age is None else f'{age / 1e9:.4f}')]
+        if self.mode == 'realtime':
+            values += [(f'realtime_{k}', v) for k, v in self.rt.summary().items()]
         self.diag_pub.publish(ros_io.diagnostics(self, 'puma_sim', level, message, values + self.monitor.key_values()))
 
 

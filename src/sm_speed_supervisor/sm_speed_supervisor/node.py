@@ -3,9 +3,10 @@
 It pairs ``joint_speed_desired`` (q_dot_d) and ``joint_speed_saturated`` (q_dot_ds) by header
 stamp, any number of joints and any joint names (the two must agree), and publishes the
 conditioned path speed ``path_speed`` = f_SM * lambda_dot_d for the controller's next sample.
-Lock-step: one ``path_speed`` per pair, as soon as the pair is complete. Real time: a wall-clock
-timer at ``sample_time`` publishes the latest value and, when no pair arrived for
-``stale_timeout``, drives the path speed to 0 and restarts f_SM from 0 when pairs return.
+Lock-step, and real time with ``realtime_trigger: event``: one ``path_speed`` per pair, as soon
+as the pair is complete. Real time with ``timer``: a wall-clock timer at ``sample_time`` publishes
+the latest value. Real time, both: when no pair arrived for ``stale_timeout``, the path speed is
+driven to 0 and f_SM restarts from 0 when pairs return.
 
 Every input goes through ``validation.check_vector`` (names, lengths, finite, ``input_limit``,
 strictly increasing stamps); a rejected message is counted per topic and reason in /diagnostics
@@ -46,6 +47,10 @@ PARAMETERS = [
                  float_range=(1e-6, 1e300)),
     ros_io.Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', float_range=(0.01, 60.0),
                  read_only=True),
+    ros_io.Param('realtime_trigger', 'event', "realtime: 'event' (answer each pair at once) or 'timer' (own "
+                 'wall-clock timer at sample_time)', read_only=True),
+    ros_io.Param('state_decimation', 1, 'realtime: publish supervisor_state every N-th pair only (lock-step: '
+                 'every one)', int_range=(1, 1000000), read_only=True),
 ]
 TOPICS = [('sub', 'joint_speed_desired', 'sensor_msgs/msg/JointState (velocity = q_dot_d)'),
           ('sub', 'joint_speed_saturated', 'sensor_msgs/msg/JointState (velocity = q_dot_ds)'),
@@ -73,6 +78,10 @@ class SupervisorNode(Node):
         if p['mode'] not in ros_io.MODES:
             raise ValueError(f"mode must be one of {ros_io.MODES}, got {p['mode']!r}")
         self.mode = p['mode']
+        if p['realtime_trigger'] not in ros_io.TRIGGERS:
+            raise ValueError(f"realtime_trigger must be one of {ros_io.TRIGGERS}, got {p['realtime_trigger']!r}")
+        self.event_driven = self.mode == 'lockstep' or p['realtime_trigger'] == 'event'
+        self.state_decimation = p['state_decimation'] if self.mode == 'realtime' else 1
         check_node_parameters(p, p['sample_time'])
         self.core = SlidingModeSupervisor(p['a_f'], p['sample_time'], p['lambda_dot_d'], p['sigma_tolerance'])
         names = [n for n in p['joint_names'] if n]
@@ -100,7 +109,9 @@ class SupervisorNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.freshness = validation.Freshness(self.stale_timeout_ns())
         self.create_timer(p['diagnostics_period'], self.publish_diagnostics, clock=self.steady)
-        if self.mode == 'realtime':
+        if self.mode == 'realtime' and self.event_driven:  # a watchdog only: stale pairs -> path speed 0
+            self.create_timer(p['stale_timeout'] / 2.0, self.on_watchdog, clock=self.steady)
+        elif self.mode == 'realtime':
             self.create_timer(p['sample_time'], self.on_tick, clock=self.steady)
         else:  # lock-step: only watch (and report); the loop is paused, nothing to drive
             self.create_timer(min(0.1, p['lockstep_stale_timeout'] / 4.0), self.check_stale, clock=self.steady)
@@ -174,8 +185,10 @@ class SupervisorNode(Node):
         self.pairs += 1
         self.window_pairs += 1
         self.sliding_pairs += self.core.u == 0.0
-        if self.mode == 'lockstep':
+        if self.event_driven:
             self.speed_pub.publish(Float64(data=lambda_dot))
+        if (self.pairs - 1) % self.state_decimation:
+            return
         if self.state_names is None or len(self.state_names) != 3 + len(desired.velocity):
             joints = list(desired.name) or [str(i) for i in range(len(desired.velocity))]
             self.state_names = ['f_sm', 'u', 'lambda_dot'] + [f'sigma/{j}' for j in joints]
@@ -208,6 +221,10 @@ class SupervisorNode(Node):
         if self.check_stale() or self.pairs == 0:
             self.core.reset(0.0)  # drive lambda_dot to 0 while there is nothing fresh
         self.speed_pub.publish(Float64(data=self.checked(self.core.lambda_dot)))
+
+    def on_watchdog(self):
+        if self.check_stale():
+            self.on_tick()  # path speed 0 while there is nothing fresh
 
     def status(self):
         """(level, message) for /diagnostics."""

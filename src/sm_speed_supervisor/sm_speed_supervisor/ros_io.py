@@ -23,6 +23,8 @@ DIAGNOSTICS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=
                              history=HistoryPolicy.KEEP_LAST, depth=10)
 
 MODES = ('lockstep', 'realtime')
+#: Real time: answer each input at once ('event') or on an own wall-clock timer ('timer').
+TRIGGERS = ('event', 'timer')
 
 
 def stamp_to_ns(stamp):
@@ -82,11 +84,33 @@ def spin(node, timeout_sec=0.05):
     executor = EventsExecutor(context=node.context)
     executor.add_node(node)
     try:
-        while rclpy.ok(context=node.context) and not getattr(node, 'done', False):
+        loop = getattr(node, 'spin_loop', None)  # a node with its own schedule (the real-time simulator)
+        if loop is not None:
+            loop(executor)
+        while ok(node):
             executor.spin_once(timeout_sec=timeout_sec)
     finally:
         executor.remove_node(node)
         executor.shutdown()
+
+
+def take_newest(subscription, msg):
+    """``(newest message, number dropped)``: ``msg`` or the last of those still queued on ``subscription``.
+
+    Real time answers the newest input; older queued ones are past their deadline anyway.
+    """
+    dropped = 0
+    while True:
+        with subscription.handle:
+            taken = subscription.handle.take_message(subscription.msg_type, subscription.raw)
+        if taken is None:
+            return msg, dropped
+        msg, dropped = taken[0], dropped + 1
+
+
+def ok(node):
+    """The node should keep spinning: rclpy is up and the node is not ``done``."""
+    return rclpy.ok(context=node.context) and not getattr(node, 'done', False)
 
 
 def wants_help(args):
