@@ -15,7 +15,7 @@ once per configuration and prints, per run:
 Configurations (``RealtimeOptions``): ``timer`` = controller and supervisor on their own 1/Ts
 timers (the former scheme) against ``event`` = they answer each message at once; ``dec10`` =
 ee_pose and supervisor_state every 10th sample; with and without the recorder; ``--nice N``
-adds runs with the three nodes at nice N (negative needs root). ``--py-spy BIN`` adds one untimed
+and ``--fifo PRIO`` add runs with the three nodes at nice N or under SCHED_FIFO (both need root). ``--py-spy BIN`` adds one untimed
 run with every process under ``py-spy record --nonblocking`` and prints where each one's CPU goes.
 
 Every run gets its own ROS_DOMAIN_ID (``--domain-base``, 200.. by default) and localhost-only
@@ -36,7 +36,7 @@ PROCESSES = ('puma_sim', 'kinematic_controller', 'sm_speed_supervisor', 'sm_reco
 SHORT = {'puma_sim': 'sim', 'kinematic_controller': 'ctrl', 'sm_speed_supervisor': 'sup', 'sm_record': 'rec'}
 
 
-def configurations(quick, nice):
+def configurations(quick, nice, fifo):
     from bringup_scripts.graph import RealtimeOptions as O
     runs = [('timer, record all', O(trigger='timer')),
             ('event, record all', O()),
@@ -48,6 +48,9 @@ def configurations(quick, nice):
     if nice is not None:
         runs += [(f'event dec10, record, nice {nice}', O(decimation=10, nice=nice)),
                  (f'event dec10, no recorder, nice {nice}', O(decimation=10, record=False, nice=nice))]
+    if fifo is not None:
+        runs += [(f'event dec10, record, FIFO {fifo}', O(decimation=10, fifo=fifo)),
+                 (f'event dec10, no recorder, FIFO {fifo}', O(decimation=10, record=False, fifo=fifo))]
     return runs
 
 
@@ -77,6 +80,7 @@ def row(label, ts, run):
             f'{s.get("period_p50_s", 0) * 1e3:.2f}', f'{s.get("period_p99_s", 0) * 1e3:.2f}',
             f'{s.get("period_max_s", 0) * 1e3:.1f}',
             f'{s["deadline_misses"]:,} ({s["deadline_misses"] / n * 100:.1f} %)', f'{s["skipped_samples"]:,}',
+            f'{s.get("command_latency_p50_s", 0) * 1e3:.2f}/{s.get("command_latency_p99_s", 0) * 1e3:.2f}',
             parts, f'{total / n * 1e6:.0f}', f'{other:.2f}']
 
 
@@ -157,6 +161,10 @@ def main(argv=None):
                         'without the recorder')
     parser.add_argument('--nice', type=int, default=None, help='also run the event configurations with the three '
                         'nodes at this nice value (negative needs root)')
+    parser.add_argument('--fifo', type=int, default=None, metavar='PRIO', help='also run them under SCHED_FIFO at '
+                        'this priority, 1-99 (needs root; the kernel keeps 5 %% of each second for the rest)')
+    parser.add_argument('--sample-time', type=float, default=None, metavar='TS',
+                        help="run the case at this Ts, s, instead of the paper's 1 ms (path speed unchanged)")
     parser.add_argument('--domain-base', type=int, default=200, help='first ROS_DOMAIN_ID; one per run (default 200)')
     parser.add_argument('--py-spy', metavar='BIN', help='one more, untimed run (event dec10, recorder) with every '
                         'process under this py-spy executable (one from a separate venv)')
@@ -166,7 +174,10 @@ def main(argv=None):
     from bringup_scripts.graph import RealtimeOptions
     from bringup_scripts.scenarios import paper_case
     config = paper_case('regular', 4)
-    runs = configurations(args.quick, args.nice)
+    if args.sample_time:
+        import dataclasses
+        config = dataclasses.replace(config, sample_time=args.sample_time)
+    runs = configurations(args.quick, args.nice, args.fifo)
     if args.domain_base < 0 or args.domain_base + len(runs) > 232:
         parser.error('--domain-base must leave room for one ROS_DOMAIN_ID per run below 233')
     load = os.getloadavg()
@@ -200,12 +211,13 @@ def main(argv=None):
 
     print('\n## Real-time graph, regular case 4 (simulator ticks from its first command to its last on-time one)\n')
     headers = ['configuration', 'Ts ms', 'load', 'ticks', 'rate Hz', 'p50 ms', 'p99 ms', 'max ms',
-               'deadline misses', 'skipped', 'CPU us/sample by process', 'CPU us/sample', 'other load, cores']
+               'deadline misses', 'skipped', 'reply p50/p99 ms', 'CPU us/sample by process', 'CPU us/sample', 'other load, cores']
     print(table(headers, [row(label, config.sample_time, r) for label, r in results],
-                ['<', '>', '>', '>', '>', '>', '>', '>', '>', '>', '<', '>', '>']))
+                ['<', '>', '>', '>', '>', '>', '>', '>', '>', '>', '>', '<', '>', '>']))
     print('(load: 1-min load average before the run; other load: cores the rest of the machine used meanwhile. '
           'A miss: the tick\'s command did not answer the previous joint_states, so the plant integrated a '
-          'stale or missing one; skipped: whole periods the tick loop overran.)')
+          'stale or missing one; skipped: whole periods the tick loop overran; reply: tick -> arrival of the '
+          'command answering it, must be < Ts.)')
     for label, r in results:
         if r['lambda_dot'] is not None:
             lo, hi = r['lambda_dot']

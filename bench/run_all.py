@@ -3,8 +3,9 @@
 Shows: ``bench_core.py`` (per-call cost of the numerical cores against roboticstoolbox, and the
 batch engine's wall time per regular case) and then ``bench_graph.py`` (samples/s of the lock-step
 ROS 2 graph with and without the recorder against a bare three-process rclpy ring, CPU per process,
-and where one lock-step sample's time goes). Each runs in a process of its own, one after the
-other, so neither disturbs the other's timings. About 1.5 min (``--quick``: about 1 min).
+and where one lock-step sample's time goes), then ``bench_realtime.py`` (the real-time graph at
+Ts = 1 ms: rate, period p50/p99/max, deadline misses, CPU per sample). Each runs in a process of its own, one after the
+other, so neither disturbs the other's timings. About 4 min (``--quick``: about 2.5 min).
 
 Run through the workspace environment: ``tools/run python bench/run_all.py [--quick]``
 (``make bench`` does this).
@@ -25,7 +26,7 @@ def main(argv=None):
     parser.add_argument('--domain-base', type=int, default=170,
                         help="bench_graph's first ROS_DOMAIN_ID (it uses up to four from here; default 170)")
     parser.add_argument('--py-spy', metavar='BIN', help='passed to bench_graph: profile the graph with this py-spy')
-    parser.add_argument('--only', choices=('core', 'graph'), help='run one of the two')
+    parser.add_argument('--only', choices=('core', 'graph', 'realtime'), help='run one of them')
     args = parser.parse_args(argv)
 
     common = ['--quick'] if args.quick else []
@@ -35,6 +36,8 @@ def main(argv=None):
     if args.only in (None, 'graph'):
         extra = ['--domain-base', str(args.domain_base)] + (['--py-spy', args.py_spy] if args.py_spy else [])
         runs.append(('bench_graph.py', common + extra))
+    if args.only in (None, 'realtime'):  # its own ROS_DOMAIN_IDs: 200.. by default
+        runs.append(('bench_realtime.py', common))
 
     t0 = time.perf_counter()
     failed = []

@@ -56,6 +56,7 @@ class RealtimeOptions:
     state_decimation: int = 1     #: controller_state every N-th sample (the bag's trace then has every N-th)
     record: bool = True           #: start the recorder (without it there is no bag and no trace)
     nice: Optional[int] = None    #: nice value for the three nodes (negative needs root)
+    fifo: Optional[int] = None    #: SCHED_FIFO priority (1-99) for the three nodes (needs root; kernel RT throttling applies)
     cpus: Optional[dict] = None   #: {process name: [cpu, ...]} affinity
 
 
@@ -176,7 +177,7 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None, re
 
 
 def set_priorities(group, realtime):
-    """Nice value and CPU affinity of the three nodes (only processes this group started, by PID)."""
+    """Nice value, scheduling class and CPU affinity of the three nodes (only processes this group started)."""
     for name, proc in group.procs.items():
         if name == 'sm_record':
             continue
@@ -187,6 +188,8 @@ def set_priorities(group, realtime):
         for tid in tids:
             if realtime.nice is not None:
                 os.setpriority(os.PRIO_PROCESS, tid, realtime.nice)
+            if realtime.fifo is not None:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(realtime.fifo))
             if realtime.cpus and name in realtime.cpus:
                 os.sched_setaffinity(tid, realtime.cpus[name])
 

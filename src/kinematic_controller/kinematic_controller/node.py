@@ -285,8 +285,14 @@ class KinematicControllerNode(Node):
         out = self.core.step(q, lambda_dot)
         self.samples += 1
         self.progress.touch(self.now_ns())
-        self.desired_pub.publish(ros_io.joint_state(stamp_ns, self.joint_names, velocity=out.q_dot_d))
-        self.saturated_pub.publish(ros_io.joint_state(stamp_ns, self.joint_names, velocity=out.q_dot_ds))
+        desired = ros_io.joint_state(stamp_ns, self.joint_names, velocity=out.q_dot_d)
+        saturated = ros_io.joint_state(stamp_ns, self.joint_names, velocity=out.q_dot_ds)
+        if self.mode == 'realtime':  # the simulator's deadline waits for q_dot_ds only: send it first
+            self.saturated_pub.publish(saturated)
+            self.desired_pub.publish(desired)
+        else:
+            self.desired_pub.publish(desired)
+            self.saturated_pub.publish(saturated)
         if (self.samples - 1) % self.state_decimation:
             return
         values = np.concatenate([[out.lam, out.lambda_dot, out.f_dir, out.abs_det], out.p_ref, out.error])

@@ -101,7 +101,8 @@ def rotation_to_quaternion(rot):
     return tuple(q)
 
 
-#: Real-time loop: stop spinning this long before a deadline and sleep to it (spin_once overshoots).
+#: Real-time loop: stop spinning this long before a deadline and sleep to it (spin_once(timeout) returns
+#: ~70-90 us late; one spin_once(0) alone costs ~66 us, so none is made at the deadline).
 SPIN_MARGIN_NS = 150_000
 
 
@@ -128,6 +129,10 @@ class RealtimeStats:
         self.missed = []    # tick index of each deadline miss
         self.skipped = []   # (tick index, samples skipped before it)
         self.last_on_time = None
+        self.latency = []   # ns from a tick to the arrival of the command answering it
+
+    def answered(self, latency_ns):
+        self.latency.append(latency_ns)
 
     def tick(self, now, on_time, skipped, commanded):
         self.ticks += 1
@@ -154,6 +159,10 @@ class RealtimeStats:
                        rate_hz=float(periods.size / (times[-1] - times[0])),
                        period_p50_s=float(np.percentile(periods, 50)),
                        period_p99_s=float(np.percentile(periods, 99)), period_max_s=float(periods.max()))
+        if self.latency:
+            latency = np.asarray(self.latency, dtype=float) / 1e9
+            out.update(command_latency_p50_s=float(np.percentile(latency, 50)),
+                       command_latency_p99_s=float(np.percentile(latency, 99)))
         return out
 
 
@@ -292,6 +301,8 @@ class PumaSimNode(Node):
         velocity = np.asarray(msg.velocity, dtype=float)
         if self.mode == 'realtime':
             self.last_command = velocity
+            if stamp_ns == self.last_state_stamp:
+                self.rt.answered(self.command_fresh.last_ns - stamp_ns)
             return
         self.set_stale(False)
         self.plant.step(velocity)
