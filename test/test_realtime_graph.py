@@ -1,0 +1,73 @@
+"""Real-time mode: the graph runs a paper case with the simulator as its only time master.
+
+Function only, no timing: the run finishes, the supervisor's path speed stays in [0, lambda_dot_d],
+the simulator reports its ticks, deadline misses and skipped samples consistently, and the
+decimated topics are decimated. ``RealtimeStats`` is checked on made-up ticks.
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+from bringup_scripts.bag import iter_bag
+from bringup_scripts.graph import RealtimeOptions, run_graph
+from bringup_scripts.scenarios import paper_case
+from puma_sim.node import RealtimeStats
+
+DOMAIN_BASE = 210 + os.getpid() % 4
+
+
+def test_realtime_stats_counts_misses_and_skips_and_drops_the_tail():
+    stats = RealtimeStats()
+    stats.tick(0, False, 0, False)                 # before the first command: not counted
+    for k in range(1, 11):
+        stats.tick(k * 1_000_000, k not in (3, 4), 2 if k == 6 else 0, True)
+    stats.tick(11_000_000, False, 0, True)         # after the last on-time command: the run is over
+    stats.answered(400_000)
+    s = stats.summary()
+    assert s['ticks'] == 10 and s['deadline_misses'] == 2 and s['skipped_samples'] == 2
+    assert s['rate_hz'] == pytest.approx(1000.0)
+    assert s['period_p50_s'] == pytest.approx(1e-3) and s['command_latency_p50_s'] == pytest.approx(4e-4)
+    assert RealtimeStats().summary() == {'ticks': 0, 'deadline_misses': 0, 'skipped_samples': 0}
+
+
+@pytest.fixture(scope='module')
+def realtime_case4(tmp_path_factory):
+    out = tmp_path_factory.mktemp('realtime')
+    config = paper_case('regular', 4)
+    trace, extra = run_graph(config, str(out), mode='realtime', domain_id=DOMAIN_BASE,
+                             realtime=RealtimeOptions(decimation=10))
+    return config, trace, extra
+
+
+def test_realtime_graph_runs_the_case_and_keeps_the_path_speed_in_range(realtime_case4):
+    config, trace, _ = realtime_case4
+    assert trace.finished
+    assert len(trace) > 1000
+    assert np.all(trace['lambda_dot'] >= 0.0) and np.all(trace['lambda_dot'] <= config.lambda_dot + 1e-12)
+    assert np.max(trace['lambda_dot']) > 0.0  # the path did move
+    assert np.all(np.abs(trace['q_dot_ds']) <= config.q_dot_max + 1e-12)
+    assert np.all((trace['f_sm'] >= 0.0) & (trace['f_sm'] <= 1.0))
+
+
+def test_realtime_simulator_reports_ticks_misses_and_skips(realtime_case4):
+    _, trace, extra = realtime_case4
+    stats = extra['realtime']
+    assert stats['ticks'] >= len(trace) // 2
+    assert 0 <= stats['deadline_misses'] <= stats['ticks']
+    assert stats['skipped_samples'] >= 0
+    assert stats['rate_hz'] > 0 and 0 < stats['period_p50_s'] <= stats['period_p99_s'] <= stats['period_max_s']
+    assert stats['t_first_unix'] < stats['t_last_unix']
+
+
+def test_realtime_decimation_thins_the_state_topics_only(realtime_case4):
+    _, _, extra = realtime_case4
+    counts = {}
+    for item in iter_bag(extra['bag'], ['/joint_states', '/ee_pose', '/supervisor_state', '/controller_state',
+                                        '/path_speed']):
+        counts[item.topic] = counts.get(item.topic, 0) + 1
+    # Full rate: one per sample (path_speed also from the stale watchdog; the recorder may match late).
+    assert counts['/controller_state'] > 1000 and counts['/path_speed'] > 1000
+    assert counts['/ee_pose'] <= counts['/joint_states'] // 10 + 2
+    assert counts['/supervisor_state'] <= counts['/controller_state'] // 10 + 2
