@@ -80,6 +80,17 @@ def write_report(results, traces, out_dir, plots=True):
     print(f'\nresults: {os.path.join(out_dir, "results.json")}')
 
 
+def describe_realtime(stats, sample_time):
+    """One line of the real-time simulator's figures (rate, periods, deadline misses, skipped samples)."""
+    if not stats.get('ticks'):
+        return 'real time: the simulator reported no commanded tick'
+    ms = lambda key: f'{stats.get(key, float("nan")) * 1e3:.2f}'  # noqa: E731
+    return (f'real time at Ts = {sample_time * 1e3:g} ms: {stats["ticks"]} ticks, {stats.get("rate_hz", 0):.0f} Hz, '
+            f'period p50/p99/max {ms("period_p50_s")}/{ms("period_p99_s")}/{ms("period_max_s")} ms, deadline misses '
+            f'{stats["deadline_misses"]} ({stats["deadline_misses"] / stats["ticks"] * 100:.1f} %), skipped samples '
+            f'{stats["skipped_samples"]}')
+
+
 def run_case(config, engine, out_dir, mode='lockstep'):
     """One case with the chosen engine: ``(trace, extra)``."""
     if engine == 'batch':
@@ -122,6 +133,8 @@ def main(argv=None):
         traces.setdefault(config.scenario, {})[config.case] = trace
         trace.save_npz(os.path.join(args.out, f'{config.name}.npz'))
         print(f'{config.name}: {len(trace)} samples in {wall:.2f} s ({args.engine})', file=sys.stderr)
+        if extra.get('realtime'):
+            print(f'{config.name}: {describe_realtime(extra["realtime"], config.sample_time)}', file=sys.stderr)
 
     write_report(results, traces, args.out, plots=not args.no_plots)
     return 0
