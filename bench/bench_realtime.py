@@ -15,7 +15,8 @@ once per configuration and prints, per run:
 Configurations (``RealtimeOptions``): ``timer`` = controller and supervisor on their own 1/Ts
 timers (the former scheme) against ``event`` = they answer each message at once; ``dec10`` =
 ee_pose and supervisor_state every 10th sample; with and without the recorder; ``--nice N``
-and ``--fifo PRIO`` add runs with the three nodes at nice N or under SCHED_FIFO (both need root). ``--py-spy BIN`` adds one untimed
+and ``--fifo PRIO`` add runs with the three nodes at nice N or under SCHED_FIFO (both need root;
+FIFO only without the recorder, which at normal priority may be starved before it matches). ``--py-spy BIN`` adds one untimed
 run with every process under ``py-spy record --nonblocking`` and prints where each one's CPU goes.
 
 Every run gets its own ROS_DOMAIN_ID (``--domain-base``, 200.. by default) and localhost-only
@@ -48,9 +49,8 @@ def configurations(quick, nice, fifo):
     if nice is not None:
         runs += [(f'event dec10, record, nice {nice}', O(decimation=10, nice=nice)),
                  (f'event dec10, no recorder, nice {nice}', O(decimation=10, record=False, nice=nice))]
-    if fifo is not None:
-        runs += [(f'event dec10, record, FIFO {fifo}', O(decimation=10, fifo=fifo)),
-                 (f'event dec10, no recorder, FIFO {fifo}', O(decimation=10, record=False, fifo=fifo))]
+    if fifo is not None:  # not with the recorder: at normal priority it may be starved before it matches
+        runs += [(f'event dec10, no recorder, FIFO {fifo}', O(decimation=10, record=False, fifo=fifo))]
     return runs
 
 
@@ -192,11 +192,16 @@ def main(argv=None):
         out = tmp.name
     sampler = CpuSampler()
     sampler.start()
-    results, profile = [], None
+    results, profile, failed = [], None, []
     t_start = time.perf_counter()
     try:
         for i, (label, options) in enumerate(runs):
-            result = run_one(config, options, os.path.join(out, f'run{i}'), args.domain_base + i, sampler)
+            try:
+                result = run_one(config, options, os.path.join(out, f'run{i}'), args.domain_base + i, sampler)
+            except Exception as exc:  # one failed run must not lose the others' figures
+                print(f'bench_realtime: {label}: FAILED: {" ".join(str(exc).split())[:300]}', flush=True)
+                failed.append(label)
+                continue
             results.append((label, result))
             s = result['stats']
             print(f'bench_realtime: {label}: {s["ticks"]} ticks, {s["deadline_misses"]} misses '
@@ -231,8 +236,8 @@ def main(argv=None):
         print(table(['process', 'samples'] + labels, prow))
     load = os.getloadavg()
     print(f'\nbench_realtime: {time.perf_counter() - t_start:.1f} s; load average {load[0]:.2f} {load[1]:.2f} '
-          f'{load[2]:.2f} after')
-    return 0
+          f'{load[2]:.2f} after' + (f'; FAILED: {", ".join(failed)}' if failed else ''))
+    return 1 if failed else 0
 
 
 if __name__ == '__main__':
