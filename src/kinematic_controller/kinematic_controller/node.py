@@ -68,7 +68,8 @@ PARAMETERS = [
                  'is reported stale in /diagnostics', float_range=(1e-3, 3600.0)),
     ros_io.Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', float_range=(0.01, 60.0),
                  read_only=True),
-    ros_io.Param('realtime_trigger', 'event', "realtime: 'event' (answer each joint_states at once) or 'timer' "
+    ros_io.Param('realtime_trigger', 'timer', "realtime: 'event' (answer each joint_states at once; the graph's "
+                 "choice) or 'timer' "
                  '(own wall-clock timer at sample_time)', read_only=True),
     ros_io.Param('state_decimation', 1, 'realtime: publish controller_state every N-th sample only (lock-step: '
                  'every one)', int_range=(1, 1000000), read_only=True),

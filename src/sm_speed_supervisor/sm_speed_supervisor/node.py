@@ -47,7 +47,8 @@ PARAMETERS = [
                  float_range=(1e-6, 1e300)),
     ros_io.Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', float_range=(0.01, 60.0),
                  read_only=True),
-    ros_io.Param('realtime_trigger', 'event', "realtime: 'event' (answer each pair at once) or 'timer' (own "
+    ros_io.Param('realtime_trigger', 'timer', "realtime: 'event' (answer each pair at once; the graph's choice) or "
+                 "'timer' (own "
                  'wall-clock timer at sample_time)', read_only=True),
     ros_io.Param('state_decimation', 1, 'realtime: publish supervisor_state every N-th pair only (lock-step: '
                  'every one)', int_range=(1, 1000000), read_only=True),
@@ -223,7 +224,7 @@ class SupervisorNode(Node):
         self.speed_pub.publish(Float64(data=self.checked(self.core.lambda_dot)))
 
     def on_watchdog(self):
-        if self.check_stale():
+        if self.check_stale() or self.pairs == 0:
             self.on_tick()  # path speed 0 while there is nothing fresh
 
     def status(self):
