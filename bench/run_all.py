@@ -1,12 +1,15 @@
 """Run every benchmark of the workspace and print their tables.
 
-Shows: ``bench_core.py`` (per-call cost of the numerical cores against roboticstoolbox, and the
-batch engine's wall time per regular case), ``bench_graph.py`` (samples/s of the lock-step
-ROS 2 graph with and without the recorder against a bare three-process rclpy ring, CPU per process,
-and where one lock-step sample's time goes) and ``bench_optimal.py`` (the supervisor's moving time
-and the best constant speeds over the minimum time T*, chattering against eq. 23). Each runs in a
-process of its own, one after the other, so none disturbs another's timings. About 4 min
-(``--quick``: about 2 min).
+Shows, in this order: ``bench_core.py`` (per-call cost of the numerical cores against
+roboticstoolbox, and the batch engine's wall time per regular case), ``bench_graph.py`` (samples/s
+of the lock-step ROS 2 graph with and without the recorder against a bare three-process rclpy ring,
+CPU per process, and where one lock-step sample's time goes), ``bench_recorder.py`` (the
+recorder's cost per message: writer per chunk size and flush period, the recorder process),
+``bench_realtime.py`` (the real-time graph at Ts = 1 ms: rate, period p50/p99/max, deadline
+misses, CPU per sample) and ``bench_optimal.py`` (the supervisor's moving time and the best
+constant speeds over the minimum time T*, chattering against eq. 23). Each runs in a process of
+its own, one after the other, so none disturbs another's timings. About 15 min (``--quick``:
+about 5 min).
 
 Run through the workspace environment: ``tools/run python bench/run_all.py [--quick]``
 (``make bench`` does this).
@@ -19,15 +22,16 @@ import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
+BENCHES = ('core', 'graph', 'recorder', 'realtime', 'optimal')
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='fewer repetitions in both benchmarks')
+    parser.add_argument('--quick', action='store_true', help='fewer repetitions in every benchmark')
     parser.add_argument('--domain-base', type=int, default=170,
                         help="bench_graph's first ROS_DOMAIN_ID (it uses up to four from here; default 170)")
     parser.add_argument('--py-spy', metavar='BIN', help='passed to bench_graph: profile the graph with this py-spy')
-    parser.add_argument('--only', choices=('core', 'graph', 'optimal'), help='run one of them')
+    parser.add_argument('--only', choices=BENCHES, help='run one of them')
     args = parser.parse_args(argv)
 
     common = ['--quick'] if args.quick else []
@@ -37,6 +41,10 @@ def main(argv=None):
     if args.only in (None, 'graph'):
         extra = ['--domain-base', str(args.domain_base)] + (['--py-spy', args.py_spy] if args.py_spy else [])
         runs.append(('bench_graph.py', common + extra))
+    if args.only in (None, 'recorder'):
+        runs.append(('bench_recorder.py', common))
+    if args.only in (None, 'realtime'):  # its own ROS_DOMAIN_IDs: 200.. by default
+        runs.append(('bench_realtime.py', common))
     if args.only in (None, 'optimal'):
         runs.append(('bench_optimal.py', common))
 
