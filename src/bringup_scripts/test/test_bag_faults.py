@@ -356,6 +356,13 @@ def test_writer_flush_closes_the_chunk_and_syncs(tmp_path):
     while writer.sync_stats[0] < 1 and time.monotonic() < deadline:
         time.sleep(0.01)
     assert writer.sync_stats[0] >= 1
+    # Syncs requested earlier (the start-up flush, then this one) may still be running: let them settle.
+    settled = writer.sync_stats[0]
+    while time.monotonic() < deadline:
+        time.sleep(0.2)
+        if writer.sync_stats[0] == settled:
+            break
+        settled = writer.sync_stats[0]
     writer.flush()      # nothing new: no extra sync requested
     syncs = writer.sync_stats[0]
     time.sleep(0.05)
