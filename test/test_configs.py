@@ -27,3 +27,11 @@ def test_every_node_prints_help_with_its_parameters():
             params = yaml.safe_load(f)[config_node]['ros__parameters']
         for name in params:
             assert f'  {name} = ' in proc.stdout, f'{module} --help does not document {name}'
+
+
+def test_readme_parameter_tables_match_the_nodes():
+    from param_tables import all_tables
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    with open(os.path.join(root, 'README.md')) as f:
+        readme = f.read()
+    assert all_tables() in readme, 'README parameter tables are stale: paste tools/run python tools/param_tables.py'

@@ -61,7 +61,13 @@ class RealtimeOptions:
 
 
 def node_parameters(config, q0, mode='lockstep', realtime=None):
-    """``{node_name: {parameter: value}}`` for one case (what config/*.yaml files hold)."""
+    """``{node_name: {parameter: value}}`` for one case (what config/*.yaml files hold).
+
+    :raises ValueError: a path the controller node cannot build (only the batch engine has polylines)
+    """
+    if config.path != 'helix':
+        raise ValueError(f'{config.name}: the controller node builds helices only; path {config.path!r} '
+                         'runs in the batch engine (bringup_scripts.batch)')
     n = kinematics.N_JOINTS
     sim = {'mode': mode, 'sample_time': config.sample_time, 'initial_pose': list(config.robot_start),
            'ik_config': config.ik_config}

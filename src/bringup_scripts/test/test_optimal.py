@@ -124,3 +124,10 @@ def test_best_constant_speed_brackets_the_bound():
     assert best is not None and optimal.stays_on_path(trace)
     assert 0.05 <= best < 0.08  # the slowest point's lambda_dot_star is 0.0625 m/s
     assert not optimal.stays_on_path(run_batch(optimal.comparison_config('shoulder', 3, lambda_dot=best * 1.1)))
+
+
+def test_the_graph_refuses_a_path_its_controller_node_cannot_build():
+    from bringup_scripts import graph
+    from bringup_scripts.scenarios import case_config
+    with pytest.raises(ValueError, match='helices only'):
+        graph.node_parameters(case_config('square', 4), None)

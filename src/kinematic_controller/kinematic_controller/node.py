@@ -37,7 +37,7 @@ from .path import ORIENTATIONS, HelixPath
 
 PARAMETERS = [
     ros_io.Param('mode', 'lockstep', "'lockstep' (one sample per joint_states message) or 'realtime' "
-                 '(wall-clock timer)', read_only=True),
+                 '(the newest joint_states with the latest path speed; see realtime_trigger)', read_only=True),
     ros_io.Param('sample_time', 0.001, 'Ts: controller period and lambda integration step, s',
                  float_range=(1e-6, 1.0), read_only=True),
     ros_io.Param('path_start', [0.58, -0.15, 0.14, 0.0, math.pi, 0.0],

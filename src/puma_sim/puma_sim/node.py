@@ -39,8 +39,8 @@ from .plant import KinematicPlant
 
 PARAMETERS = [
     ros_io.Param('mode', 'lockstep', "'lockstep' (advance on each command, owns /clock) or 'realtime' "
-                 '(wall-clock timer)', read_only=True),
-    ros_io.Param('sample_time', 0.001, 'Ts: integration step and timer period, s',
+                 '(the time master: ticks on wall-clock deadlines k*Ts)', read_only=True),
+    ros_io.Param('sample_time', 0.001, 'Ts: integration step (and real-time tick period), s',
                  float_range=(1e-6, 1.0), read_only=True),
     ros_io.Param('joint_names', list(kinematics.JOINT_NAMES), 'names in joint_states, one per joint',
                  read_only=True),

@@ -32,7 +32,7 @@ from . import ros_io, validation
 from .supervisor import DEFAULT_SIGMA_TOLERANCE, SlidingModeSupervisor, check_parameters
 
 PARAMETERS = [
-    ros_io.Param('mode', 'lockstep', "'lockstep' (answer each pair) or 'realtime' (wall-clock timer)",
+    ros_io.Param('mode', 'lockstep', "'lockstep' (answer each pair) or 'realtime' (see realtime_trigger)",
                  read_only=True),
     ros_io.Param('sample_time', 0.001, 'Ts of eq. (22), s; a_f * Ts must be < 1', float_range=(1e-6, 1.0),
                  read_only=True),
