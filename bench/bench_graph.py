@@ -435,27 +435,26 @@ PROFILE_CATEGORIES = (
 )
 
 
-def profile_without_recorder(config, params_file, out_dir, domain_id, sampler, py_spy, rate=200):
-    """The no-recorder graph once more, each node under ``py-spy record --nonblocking`` (not timed).
+def profile_processes(run, wanted, out_dir, sampler, py_spy, categories, loop_frames, rate=200, settle=1.0):
+    """Call ``run()`` with each new process named in ``wanted`` under ``py-spy record --nonblocking``.
 
-    Returns ``{process: {category: share}}`` over the CPU-active samples taken inside the spin loop.
+    A process is attached ``settle`` s after it appears (after the bootstrapper's re-exec). Returns
+    ``{process: {category: share, 'samples': n}}`` over the samples whose stack holds one of
+    ``loop_frames`` (the steady state, not start-up or shutdown); ``categories`` are
+    ``(label, match(frames))``, first match wins. Shared by bench_graph and bench_realtime.
     """
     import subprocess
     os.makedirs(out_dir, exist_ok=True)
-    spies = []
-    wanted = {'puma_sim', 'kinematic_controller', 'sm_speed_supervisor'}
-    attached = set()
-    halt = threading.Event()
-
+    spies, attached, halt = [], set(), threading.Event()
     earlier = set(sampler.names)  # processes of the runs before this one
 
-    def attach():  # py-spy on each node once its pid is known and Python has been re-executed
+    def attach():
         first_seen = {}
         while not halt.is_set() and len(attached) < len(wanted):
             for pid, name in list(sampler.names.items()):
                 if name in wanted and pid not in attached and pid not in earlier:
                     first_seen.setdefault(pid, time.monotonic())
-                    if time.monotonic() - first_seen[pid] >= 1.0:
+                    if time.monotonic() - first_seen[pid] >= settle:
                         attached.add(pid)
                         out = os.path.join(out_dir, f'{name}.pyspy.txt')
                         spies.append((name, out, subprocess.Popen(
@@ -466,7 +465,7 @@ def profile_without_recorder(config, params_file, out_dir, domain_id, sampler, p
     watcher = threading.Thread(target=attach, daemon=True)
     watcher.start()
     try:
-        run_without_recorder(config, params_file, os.path.join(out_dir, 'run'), domain_id, sampler)
+        run()
     finally:
         halt.set()
         watcher.join()
@@ -485,20 +484,24 @@ def profile_without_recorder(config, params_file, out_dir, domain_id, sampler, p
             continue
         for line in lines:
             stack, _, n = line.rpartition(' ')
-            if not n.isdigit():
-                continue
             frames = stack.split(';')
-            if not any(f.startswith('spin (') for f in frames):
-                continue  # start-up (imports, discovery), not the steady state
-            for label, match in PROFILE_CATEGORIES:
-                if match(frames):
-                    counts[label] = counts.get(label, 0) + int(n)
-                    break
+            if not n.isdigit() or not any(f.startswith(loop_frames) for f in frames):
+                continue
+            label = next(lb for lb, match in categories if match(frames))
+            counts[label] = counts.get(label, 0) + int(n)
             total += int(n)
         if total:
-            shares[name] = {label: counts.get(label, 0) / total for label, _ in PROFILE_CATEGORIES}
+            shares[name] = {lb: counts.get(lb, 0) / total for lb, _ in categories}
             shares[name]['samples'] = total
     return shares
+
+
+def profile_without_recorder(config, params_file, out_dir, domain_id, sampler, py_spy, rate=200):
+    """The no-recorder graph once more, each node under py-spy (not timed); see :func:`profile_processes`."""
+    return profile_processes(
+        lambda: run_without_recorder(config, params_file, os.path.join(out_dir, 'run'), domain_id, sampler),
+        {'puma_sim', 'kinematic_controller', 'sm_speed_supervisor'}, out_dir, sampler, py_spy,
+        PROFILE_CATEGORIES, ('spin (',), rate=rate)
 
 
 # ------------------------------------------------------------------------------------------------

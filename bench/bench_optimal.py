@@ -111,7 +111,7 @@ def path_rows(name, quick, out_dir):
          f'ratio to T* = {fmt(None if t_move is None else t_move / t_star)}; lambda_dot_d {sup_config.lambda_dot:g} {unit}, '
          f'a_f {sup_config.a_f:g} rad/s, Ts {sup_config.sample_time * 1e3:g} ms'],
         ['supervisor max path error', f'{pos * 1e3:.2f} mm, {ori:.2e} rad',
-         'within' if optimal.stays_on_path(trace) else 'OUTSIDE' + f' the 1 mm / 0.01 rad tube'],
+         ('within' if optimal.stays_on_path(trace) else 'OUTSIDE') + ' the 1 mm / 0.01 rad tube'],
     ]
     for case, label in ((2, 'direct saturation (case 2)'), (3, 'directionality-preserving (case 3)')):
         best, t_case, runs = consts[case]

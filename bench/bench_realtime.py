@@ -27,11 +27,10 @@ import argparse
 import os
 import sys
 import tempfile
-import threading
 import time
 
 from bench_core import table  # bench/ is on sys.path when run as a script
-from bench_graph import CpuSampler
+from bench_graph import CpuSampler, profile_processes
 
 PROCESSES = ('puma_sim', 'kinematic_controller', 'sm_speed_supervisor', 'sm_record')
 SHORT = {'puma_sim': 'sim', 'kinematic_controller': 'ctrl', 'sm_speed_supervisor': 'sup', 'sm_record': 'rec'}
@@ -100,58 +99,11 @@ PROFILE_CATEGORIES = (
 
 def profile_run(config, options, out_dir, domain_id, sampler, py_spy, rate=250):
     """One more run with each process under py-spy; ``{process: {category: share, 'samples': n}}``."""
-    import subprocess
     from bringup_scripts.graph import run_graph
-    earlier = set(sampler.names)
-    spies, attached, halt = [], set(), threading.Event()
-
-    def attach():
-        first_seen = {}
-        while not halt.is_set():
-            for pid, name in list(sampler.names.items()):
-                if name in PROCESSES and pid not in attached and pid not in earlier:
-                    first_seen.setdefault(pid, time.monotonic())
-                    if time.monotonic() - first_seen[pid] >= 0.5:  # after the bootstrapper's re-exec
-                        attached.add(pid)
-                        out = os.path.join(out_dir, f'{name}.pyspy.txt')
-                        spies.append((name, out, subprocess.Popen(
-                            [py_spy, 'record', '--pid', str(pid), '--format', 'raw', '--rate', str(rate),
-                             '--nonblocking', '-o', out], stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)))
-            halt.wait(0.05)
-
-    os.makedirs(out_dir, exist_ok=True)
-    watcher = threading.Thread(target=attach, daemon=True)
-    watcher.start()
-    try:
-        run_graph(config, out_dir, mode='realtime', domain_id=domain_id, realtime=options)
-    finally:
-        halt.set()
-        watcher.join()
-        for _name, _out, spy in spies:  # py-spy ends with its target; only ours, by PID
-            try:
-                spy.wait(10.0)
-            except subprocess.TimeoutExpired:
-                spy.kill()
-                spy.wait()
-    shares = {}
-    for name, out, _spy in spies:
-        counts, total = {}, 0
-        try:
-            lines = open(out, encoding='utf-8', errors='replace').read().splitlines()
-        except OSError:
-            continue
-        for line in lines:
-            stack, _, n = line.rpartition(' ')
-            frames = stack.split(';')
-            if not n.isdigit() or not any(f.startswith(('spin_once (', 'realtime_loop (', 'spin (')) for f in frames):
-                continue  # start-up and shutdown, not the loop
-            label = next(lb for lb, match in PROFILE_CATEGORIES if match(frames))
-            counts[label] = counts.get(label, 0) + int(n)
-            total += int(n)
-        if total:
-            shares[name] = {lb: counts.get(lb, 0) / total for lb, _ in PROFILE_CATEGORIES}
-            shares[name]['samples'] = total
-    return shares
+    return profile_processes(
+        lambda: run_graph(config, out_dir, mode='realtime', domain_id=domain_id, realtime=options),
+        set(PROCESSES), out_dir, sampler, py_spy, PROFILE_CATEGORIES,
+        ('spin_once (', 'realtime_loop (', 'spin ('), rate=rate, settle=0.5)
 
 
 def main(argv=None):

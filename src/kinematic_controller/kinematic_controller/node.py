@@ -175,15 +175,7 @@ class KinematicControllerNode(Node):
         self.progress.timeout_ns = ros_io.seconds_to_ns(self.live['lockstep_stale_timeout'])
 
     def on_set_parameters(self, params):
-        values = ros_io.changed_values(self.live, params)
-        try:
-            for name in LIVE:
-                validation.check_positive(name, values[name])
-        except ValueError as exc:
-            return ros_io.reject(str(exc))
-        self.live = {k: float(values[k]) for k in LIVE}
-        self.set_timeouts()
-        return ros_io.ACCEPT
+        return ros_io.set_positive_live(self, params, LIVE)
 
     def on_joint_states(self, msg):
         if self.event_driven:

@@ -231,15 +231,7 @@ class PumaSimNode(Node):
         self.command_fresh.timeout_ns = ros_io.seconds_to_ns(self.live[key])
 
     def on_set_parameters(self, params):
-        values = ros_io.changed_values(self.live, params)
-        try:
-            for name in LIVE:
-                validation.check_positive(name, values[name])
-        except ValueError as exc:
-            return ros_io.reject(str(exc))
-        self.live = {k: float(values[k]) for k in LIVE}
-        self.set_timeouts()
-        return ros_io.ACCEPT
+        return ros_io.set_positive_live(self, params, LIVE)
 
     def set_stale(self, stale):
         if stale == self.stale:

@@ -13,6 +13,8 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from .validation import check_positive
+
 #: Every per-sample stream: reliable (lock-step loses nothing), volatile, a generous queue.
 STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                         history=HistoryPolicy.KEEP_LAST, depth=100)
@@ -172,6 +174,23 @@ def changed_values(current, params):
         if param.name in values:
             values[param.name] = param.value
     return values
+
+
+def set_positive_live(node, params, names):
+    """``on_set_parameters`` for nodes whose live parameters ``names`` must all be finite and > 0.
+
+    Checks the change, stores it in ``node.live`` and calls ``node.set_timeouts()``; a refusal says
+    what is allowed.
+    """
+    values = changed_values(node.live, params)
+    try:
+        for name in names:
+            check_positive(name, values[name])
+    except ValueError as exc:
+        return reject(str(exc))
+    node.live = {k: float(values[k]) for k in names}
+    node.set_timeouts()
+    return ACCEPT
 
 
 class Param:
