@@ -30,8 +30,11 @@ def inv_eq24(jac, eps):
     """
     u_mat, s, vt = np.linalg.svd(jac)
     abs_det = float(np.prod(s))
-    n = s.size
-    others = np.array([np.prod(np.delete(s, i)) for i in range(n)]) if n > 1 else np.ones(1)
+    # prod_{j != i} s_j as (product of those before i) * (product of those after i): no division,
+    # so a zero singular value is fine.
+    before = np.concatenate(([1.0], np.cumprod(s[:-1])))
+    after = np.concatenate((np.cumprod(s[:0:-1])[::-1], [1.0]))
+    others = before * after
     scale = others / max(abs_det, eps)
     return (vt.T * scale) @ u_mat.T, abs_det
 

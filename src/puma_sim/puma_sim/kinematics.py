@@ -78,7 +78,11 @@ def fkine_and_jacob_geo(q):
     origins = np.array([f[:3, 3] for f in frames[:-1]])
     axes = np.array([f[:3, 2] for f in frames[:-1]])
     jac = np.empty((6, N_JOINTS))
-    jac[:3] = np.cross(axes, p_end - origins).T
+    arm = p_end - origins
+    # z_i x (p_e - p_i), written out: np.cross costs more than the rest of the Jacobian.
+    jac[0] = axes[:, 1] * arm[:, 2] - axes[:, 2] * arm[:, 1]
+    jac[1] = axes[:, 2] * arm[:, 0] - axes[:, 0] * arm[:, 2]
+    jac[2] = axes[:, 0] * arm[:, 1] - axes[:, 1] * arm[:, 0]
     jac[3:] = axes.T
     return frames[-1], jac
 

@@ -199,7 +199,8 @@ class PumaSimNode(Node):
 
         self.state_pub = self.create_publisher(JointState, 'joint_states', ros_io.STREAM_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, 'ee_pose', ros_io.STREAM_QOS)
-        self.create_subscription(JointState, 'joint_speed_command', self.on_command, ros_io.STREAM_QOS)
+        self.command_sub = self.create_subscription(JointState, 'joint_speed_command', self.on_command,
+                                                    ros_io.STREAM_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', ros_io.DIAGNOSTICS_QOS)
         self.started = False
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
@@ -325,6 +326,11 @@ class PumaSimNode(Node):
                 continue
             if remaining > 0:
                 time.sleep(remaining / 1e9)
+            # A command that arrived in the margin: take it straight from the subscription (~10 us;
+            # a spin_once costs ~66 us and would make the tick late).
+            late, _ = ros_io.take_newest(self.command_sub, None)
+            if late is not None:
+                self.on_command(late)
             now = time.monotonic_ns()
             behind = (now - deadline) // period  # whole periods overrun: skipped samples
             deadline += (behind + 1) * period
