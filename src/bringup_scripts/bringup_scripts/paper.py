@@ -91,13 +91,13 @@ def describe_realtime(stats, sample_time):
             f'{stats["skipped_samples"]}')
 
 
-def run_case(config, engine, out_dir, mode='lockstep'):
+def run_case(config, engine, out_dir, mode='lockstep', realtime=None):
     """One case with the chosen engine: ``(trace, extra)``."""
     if engine == 'batch':
         from .batch import run_batch
         return run_batch(config), {}
     from .graph import run_graph  # ROS only needed for this engine
-    return run_graph(config, out_dir, mode=mode)
+    return run_graph(config, out_dir, mode=mode, realtime=realtime)
 
 
 def parse_args(argv):
@@ -109,20 +109,32 @@ def parse_args(argv):
     parser.add_argument('--case', choices=[str(c) for c in CASES] + ['all'], default='all')
     parser.add_argument('--out', default='out/paper', help='output directory (results.json, plots, bags)')
     parser.add_argument('--mode', choices=('lockstep', 'realtime'), default='lockstep',
-                        help='graph engine only: lock-step on /clock (default, deterministic) or wall-clock timers')
+                        help='graph engine only: lock-step on /clock (default, deterministic) or real time (the '
+                        'simulator ticks on the wall clock)')
+    parser.add_argument('--decimation', type=int, default=1, metavar='N',
+                        help='realtime: publish ee_pose and supervisor_state every N-th sample only (default 1)')
+    parser.add_argument('--fifo', type=int, metavar='PRIO',
+                        help='realtime: run the three nodes under SCHED_FIFO at this priority (1-99, needs root)')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     return parser.parse_args(argv)
 
 
 def main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    if args.decimation < 1 or (args.fifo is not None and not 1 <= args.fifo <= 99):
+        print('sm_paper: error: --decimation must be >= 1 and --fifo in 1..99', file=sys.stderr)
+        return 2
+    realtime = None
+    if args.mode == 'realtime':
+        from .graph import RealtimeOptions
+        realtime = RealtimeOptions(decimation=args.decimation, fifo=args.fifo)
     os.makedirs(args.out, exist_ok=True)
     configs = select(args.scenario, args.case)
     results, traces = [], {}
     for config in configs:
         start = time.perf_counter()
         try:
-            trace, extra = run_case(config, args.engine, args.out, args.mode)
+            trace, extra = run_case(config, args.engine, args.out, args.mode, realtime)
         except Exception as exc:  # report which case failed, then stop with a non-zero exit
             print(f'sm_paper: {config.name} failed: {exc}', file=sys.stderr)
             return 1
