@@ -43,7 +43,7 @@ LAMBDA_UNIT = {'regular': '1/s', 'singular': '1/s', 'square': 'm/s', 'shoulder':
 
 def toppra_time(profile, q_dot_max):
     """toppra's minimum time on the IK joint path (cubic spline through the grid), velocity limits
-    only, starting and ending at route (b)'s ``lambda_dot_star``; None if toppra is not installed,
+    only, starting and ending just inside route (b)'s ``lambda_dot_star``; None if toppra is not installed,
     NaN if it found no parametrization."""
     try:
         import toppra
@@ -57,7 +57,9 @@ def toppra_time(profile, q_dot_max):
     limits = np.column_stack([-np.full(n, q_dot_max), np.full(n, q_dot_max)])
     algo = toppra.algorithm.TOPPRA([toppra.constraint.JointVelocityConstraint(limits)], spline,
                                    gridpoints=profile.lam, parametrizer='ParametrizeConstAccel')
-    star = profile.lambda_dot_star_b
+    # toppra wants the squared speed at the ends inside its (spline-derived) bound, which can sit a
+    # hair below the grid's: start and end 0.1 % inside.
+    star = profile.lambda_dot_star_b * (1.0 - 1e-3)
     trajectory = algo.compute_trajectory(float(star[0]), float(star[-1]))
     return float('nan') if trajectory is None else float(trajectory.duration)
 
