@@ -70,4 +70,6 @@ def test_realtime_decimation_thins_the_state_topics_only(realtime_case4):
     # Full rate: one per sample (path_speed also from the stale watchdog; the recorder may match late).
     assert counts['/controller_state'] > 1000 and counts['/path_speed'] > 1000
     assert counts['/ee_pose'] <= counts['/joint_states'] // 10 + 2
-    assert counts['/supervisor_state'] <= counts['/controller_state'] // 10 + 2
+    # Every pair answers one joint_states, so joint_states bound the pairs; controller_state is no
+    # reference here: under load the recorder can lose some of a full-rate topic's messages.
+    assert 0 < counts['/supervisor_state'] <= counts['/joint_states'] // 10 + 2
