@@ -148,6 +148,9 @@ def plot_path(name, profile, trace, chat, config, out_dir):
     moving = trace['lambda_dot'] > 0.0
     ax.semilogy(trace['lam'][moving], trace['lambda_dot'][moving], lw=0.8, label='supervisor lambda_dot')
     ax.axhline(config.lambda_dot, color='grey', ls=':', label='lambda_dot_d')
+    # Where the supervisor holds lambda, f_SM decays towards 0 (1e-60 and below): show three decades
+    # under the slowest lambda_dot*, not the decay.
+    ax.set_ylim(bottom=1e-3 * float(np.min(profile.lambda_dot_star_b)), top=3.0 * config.lambda_dot)
     ax.set_xlabel('lambda')
     ax.set_ylabel(f'lambda_dot ({LAMBDA_UNIT[name]})')
     ax.set_title(f'{PATH_LABEL[name]}: fastest zero-error speed vs the supervisor')
