@@ -3,8 +3,6 @@
 Usage: tools/run python tools/param_tables.py   (test/test_configs.py checks the README holds them)
 """
 
-import sys
-
 from kinematic_controller import node as controller_node
 from puma_sim import node as sim_node
 from sm_speed_supervisor import node as supervisor_node
@@ -47,7 +45,6 @@ def all_tables():
 
 
 if __name__ == '__main__':
-    if len(sys.argv) > 1:
-        print(__doc__.strip())
-        sys.exit(0)
+    import argparse
+    argparse.ArgumentParser(description=__doc__.strip().splitlines()[0]).parse_args()
     print(all_tables())

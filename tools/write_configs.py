@@ -30,6 +30,8 @@ def expected_files():
 
 
 if __name__ == '__main__':
+    import argparse
+    argparse.ArgumentParser(description=__doc__.strip().splitlines()[0]).parse_args()
     for path, text in expected_files().items():
         with open(path, 'w') as f:
             f.write(text)
