@@ -147,6 +147,7 @@ class Recorder(Node):
             else []
         super().__init__('sm_record', context=context, parameter_overrides=overrides)
         self.writer = writer
+        self.use_sim_time = use_sim_time
         self.qos = subscription_qos(depth)
         self.topics = {}          # resolved name -> type name
         self.received = 0
@@ -179,6 +180,10 @@ class Recorder(Node):
             # ~10 us a message instead of ~100-150 us for a trip through the executor each
             # (the graph publishes one message per topic per sample: draining only this topic
             # would still cost one executor trip per message).
+            if self.use_sim_time and clock.now().nanoseconds == 0:
+                # No /clock yet: draining would stamp log_time 0 on messages published after the
+                # first /clock; let the executor run rclpy's time source first.
+                return
             budget = DRAIN_BATCH
             for name, sub in self._drain_order(topic):
                 while budget > 0:
