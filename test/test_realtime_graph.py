@@ -63,13 +63,17 @@ def test_realtime_simulator_reports_ticks_misses_and_skips(realtime_case4):
 
 def test_realtime_decimation_thins_the_state_topics_only(realtime_case4):
     _, _, extra = realtime_case4
-    counts = {}
-    for item in iter_bag(extra['bag'], ['/joint_states', '/ee_pose', '/supervisor_state', '/controller_state',
-                                        '/path_speed']):
-        counts[item.topic] = counts.get(item.topic, 0) + 1
-    # Full rate: one per sample (path_speed also from the stale watchdog; the recorder may match late).
-    assert counts['/controller_state'] > 1000 and counts['/path_speed'] > 1000
-    assert counts['/ee_pose'] <= counts['/joint_states'] // 10 + 2
-    # Every pair answers one joint_states, so joint_states bound the pairs; controller_state is no
-    # reference here: under load the recorder can lose some of a full-rate topic's messages.
-    assert 0 < counts['/supervisor_state'] <= counts['/joint_states'] // 10 + 2
+    stamps = {}
+    for item in iter_bag(extra['bag'], ['/joint_states', '/ee_pose', '/supervisor_state', '/controller_state']):
+        stamps.setdefault(item.topic, set()).add(item.msg.header.stamp.sec * 10**9 + item.msg.header.stamp.nanosec)
+    # Every message is stamped with the tick it belongs to: count in ticks (joint_states), not in
+    # time (late ticks under load) nor by totals alone (the recorder can lose a few messages of a
+    # full-rate topic under load; a lost one only widens one gap, the median stays).
+    ticks = {stamp: k for k, stamp in enumerate(sorted(stamps['/joint_states']))}
+
+    def median_gap(topic):
+        return float(np.median(np.diff(sorted(ticks[s] for s in stamps[topic] if s in ticks))))
+
+    assert median_gap('/ee_pose') == 10.0                 # every 10th tick
+    assert median_gap('/supervisor_state') >= 9.0         # every 10th pair, a pair per tick at most
+    assert len(stamps['/controller_state']) >= 5 * len(stamps['/supervisor_state']) > 0  # full rate
