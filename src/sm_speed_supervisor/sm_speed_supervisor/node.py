@@ -8,8 +8,9 @@ as the pair is complete. Real time with ``timer``: a wall-clock timer at ``sampl
 f_SM with the newest pair (once per tick) and publishes it. Real time, both: when no pair arrived
 for ``stale_timeout``, the path speed is driven to 0 and f_SM restarts from 0 when pairs return.
 
-Real time also restarts f_SM from 0 when a new subscriber matches ``path_speed``: after a restart
-of this node the controller's pairs can arrive before this node's answers reach the controller.
+Real time also holds the path speed at 0 for ``consumer_settle_time`` when a new subscriber
+matches ``path_speed``, then ramps f_SM from 0: after a restart of this node the controller's pairs
+can arrive before this node's answers reach the controller.
 
 Every input goes through ``validation.check_vector`` (names, lengths, finite, ``input_limit``,
 strictly increasing stamps); a rejected message is counted per topic and reason in /diagnostics
@@ -53,6 +54,9 @@ PARAMETERS = [
     ros_io.Param('realtime_trigger', 'timer', "realtime: 'event' (answer each pair at once; the graph's choice) or "
                  "'timer' (own "
                  'wall-clock timer at sample_time)', read_only=True),
+    ros_io.Param('consumer_settle_time', 0.3, 'realtime: after a new path_speed subscriber matches, hold the path '
+                 'speed at 0 this long (s; its side of the match may lag), then ramp f_SM from 0',
+                 float_range=(0.0, 10.0), read_only=True),
     ros_io.Param('state_decimation', 1, 'realtime: publish supervisor_state every N-th pair only (lock-step: '
                  'every one)', int_range=(1, 1000000), read_only=True),
 ]
@@ -111,6 +115,8 @@ class SupervisorNode(Node):
         self.stale = False
         self.stale_events = 0
         self.speed_subscribers = 0
+        self.consumer_settle_ns = ros_io.seconds_to_ns(p['consumer_settle_time'])
+        self.hold_until_ns = 0      # realtime: path speed held at 0 until then (a consumer just matched)
         self.latest_pair = None     # realtime: the newest complete pair, used by the next tick
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.freshness = validation.Freshness(self.stale_timeout_ns())
@@ -193,12 +199,13 @@ class SupervisorNode(Node):
             else:  # sim time did not move while the loop was paused: continue where it stopped
                 self.get_logger().info('inputs are back: the lock-step loop continues', throttle_duration_sec=1.0)
         self.freshness.touch(now)
-        if self.mode == 'realtime' and self.event_driven:
-            self.restart_for_new_consumer()
         lambda_dot = self.checked(self.core.update(desired.velocity, saturated.velocity))
+        u, sigma = self.core.u, self.core.sigma  # what this pair gave, also while held below
+        if self.mode == 'realtime' and self.consumer_hold():
+            lambda_dot = 0.0
         self.pairs += 1
         self.window_pairs += 1
-        self.sliding_pairs += self.core.u == 0.0
+        self.sliding_pairs += u == 0.0
         if self.event_driven:
             self.speed_pub.publish(Float64(data=lambda_dot))
         if (self.pairs - 1) % self.state_decimation:
@@ -206,7 +213,7 @@ class SupervisorNode(Node):
         if self.state_names is None or len(self.state_names) != 3 + len(desired.velocity):
             joints = list(desired.name) or [str(i) for i in range(len(desired.velocity))]
             self.state_names = ['f_sm', 'u', 'lambda_dot'] + [f'sigma/{j}' for j in joints]
-        values = np.concatenate([[self.core.f_sm, self.core.u, lambda_dot], self.core.sigma])
+        values = np.concatenate([[self.core.f_sm, u, lambda_dot], sigma])
         self.state_pub.publish(ros_io.joint_state(stamp_ns, self.state_names, position=values))
 
     def checked(self, lambda_dot):
@@ -243,20 +250,27 @@ class SupervisorNode(Node):
             self.process_pair(*pair)
         if self.stale or self.pairs == 0:
             self.core.reset(0.0)  # drive lambda_dot to 0 while there is nothing fresh
-        self.restart_for_new_consumer()
+        self.consumer_hold()
         self.speed_pub.publish(Float64(data=self.checked(self.core.lambda_dot)))
 
-    def restart_for_new_consumer(self):
-        """Real time: a consumer that just matched gets a ramp from 0, not a jump.
+    def consumer_hold(self):
+        """Real time: True (and f_SM = 0) while a ``path_speed`` subscriber that just matched may not receive yet.
 
-        E.g. the controller after this node restarted: discovery is not symmetric, its pairs may have
-        arrived (and advanced f_SM) for a while before it receives this node's answers.
+        E.g. the controller after this node restarted: discovery is not symmetric, its pairs arrive
+        (and would advance f_SM) before its own side of the match lets it receive this node's answers;
+        so the path speed stays 0 for ``consumer_settle_time``, then f_SM ramps from 0, never jumps.
         """
+        now = self.steady.now().nanoseconds
         subscribers = self.speed_pub.get_subscription_count()
-        if subscribers > self.speed_subscribers and self.core.f_sm > 0.0:
-            self.core.reset(0.0)
-            self.get_logger().info('new path_speed subscriber: f_SM restarts from 0', throttle_duration_sec=1.0)
+        if subscribers > self.speed_subscribers:
+            self.hold_until_ns = now + self.consumer_settle_ns
+            self.get_logger().info(f'new path_speed subscriber: path speed 0 for {self.consumer_settle_ns / 1e9} s, '
+                                   'then f_SM ramps from 0', throttle_duration_sec=1.0)
         self.speed_subscribers = subscribers
+        if now < self.hold_until_ns:
+            self.core.reset(0.0)
+            return True
+        return False
 
     def on_watchdog(self):
         if self.check_stale() or self.pairs == 0:
