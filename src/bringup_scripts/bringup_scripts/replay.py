@@ -24,6 +24,7 @@ messages).
 
 import argparse
 import errno
+import math
 import os
 import re
 import select
@@ -97,24 +98,24 @@ def parse_wait_reply(spec: str) -> Tuple[str, str]:
     return normalize_topic(topic), normalize_topic(reply)
 
 
-def _positive_float(text: str) -> float:
+def _finite_float(text: str, *, allow_zero: bool) -> float:
+    """argparse type: a finite number > 0 (or >= 0 with ``allow_zero``)."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not value > 0.0 or value != value or value == float('inf'):
-        raise argparse.ArgumentTypeError(f'must be a positive finite number, got {text!r}')
+    if not math.isfinite(value) or value < 0.0 or (value == 0.0 and not allow_zero):
+        wanted = 'a finite number >= 0' if allow_zero else 'a positive finite number'
+        raise argparse.ArgumentTypeError(f'must be {wanted}, got {text!r}')
     return value
+
+
+def _positive_float(text: str) -> float:
+    return _finite_float(text, allow_zero=False)
 
 
 def _non_negative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f'not a number: {text!r}') from None
-    if not value >= 0.0 or value == float('inf'):
-        raise argparse.ArgumentTypeError(f'must be a finite number >= 0, got {text!r}')
-    return value
+    return _finite_float(text, allow_zero=True)
 
 
 def _positive_int(text: str) -> int:
