@@ -8,9 +8,12 @@ Shows, measured in one run on this machine:
   reliable keep-last-100 QoS as the graph's streams; cycles/s over N timed cycles after a warm-up;
 * (b) the lock-step graph on ``paper_case('regular', 4)``:
   - through ``graph.run_graph`` (recorder + puma_sim + kinematic_controller + sm_speed_supervisor):
-    the steady state from the bag's source timestamps (joint_states of sample 0 to the last one),
+    the steady state from the bag's publish times (joint_states of sample 0 to the last one; the
+    recorder's receive times, as the graph records by default, or with ``--publish-time source`` the
+    senders' timestamps at twice the recorder's CPU per message),
     the controller's log lines (start line to 'done': includes discovery and the start barrier),
-    and run_graph() end to end (IK, spawning, discovery, run, bag close and read-back);
+    end to end from spawning to the bag closed (its metadata.yaml written), and run_graph() whole
+    (IK, spawning, discovery, run, bag close and read-back);
   - without the recorder: the same three nodes started here with run_graph's params.yaml (start
     barrier lowered by the recorder's subscriptions), the controller run through a thin wrapper
     that notes the wall time of its first sample and of 'done' (first sample to done);
@@ -18,8 +21,8 @@ Shows, measured in one run on this machine:
 * the CPU each process used during each timed window (read from /proc/<pid>/stat of the processes
   this script started), per sample and as a share of the machine's cores, and what the rest of the
   machine used meanwhile (/proc/stat), which tells a disturbed measurement;
-* where one lock-step sample's wall time goes, from the bag's source timestamps (means add up to
-  the period);
+* where one lock-step sample's wall time goes, from the bag's publish times (means add up to
+  the period; exact with ``--publish-time source``, shifted by the recorder's lag with receive times);
 * with ``--py-spy BIN`` (py-spy from a separate venv, never the workspace's): one more, untimed
   no-recorder run with each node under ``py-spy record --nonblocking``, and the share of each
   node's busy samples in publish(), the numerical cores, the executor (take/deserialize/dispatch)
@@ -203,7 +206,7 @@ def controller_log_times(log_path):
 
 
 def bag_publish_times(bag_dir):
-    """{topic: sorted source timestamps in s} from the bag (one publisher per topic: k-th = sample k)."""
+    """{topic: sorted publish times in s} from the bag (one publisher per topic: k-th = sample k)."""
     from mcap.reader import make_reader
 
     from bringup_scripts.bag import mcap_files
@@ -216,21 +219,21 @@ def bag_publish_times(bag_dir):
 
 
 def stage_breakdown(times, samples):
-    """Rows (stage, mean us, median us) of where the lock-step period goes, from source timestamps."""
+    """Rows (stage, mean us, median us) of where the lock-step period goes, from the bag's publish times."""
     js, des, sat = times['/joint_states'], times['/joint_speed_desired'], times['/joint_speed_saturated']
     st, ps, ee = times['/controller_state'], times.get('/path_speed'), times['/ee_pose']
     ks = range(1, samples - 1)
     period = [js[k + 1] - js[k] for k in ks]
     wait_ps = [max(0.0, ps[k - 1] - js[k]) if ps else 0.0 for k in ks]
-    ctrl = [des[k] - max(js[k], ps[k - 1] if ps else js[k]) for k in ks]
-    d2s = [sat[k] - des[k] for k in ks]
+    # The controller sends q_dot_ds first (the simulator waits for it), then q_dot_d.
+    ctrl = [sat[k] - max(js[k], ps[k - 1] if ps else js[k]) for k in ks]
     sim = [js[k + 1] - sat[k] for k in ks]
     rows = [
         ('period: joint_states(k) -> joint_states(k+1)', period, True),
         ('  path_speed(k-1) published after joint_states(k): wait', wait_ps, True),
-        ('  controller: its last input published -> joint_speed_desired published', ctrl, True),
-        ('  controller: joint_speed_desired -> joint_speed_saturated published', d2s, True),
+        ('  controller: its last input published -> joint_speed_saturated published', ctrl, True),
         ('  puma_sim: joint_speed_saturated -> next joint_states published', sim, True),
+        ('(parallel) controller: saturated -> joint_speed_desired published', [des[k] - sat[k] for k in ks], False),
         ('(parallel) controller: saturated -> controller_state published', [st[k] - sat[k] for k in ks], False),
         ('(parallel) puma_sim: joint_states -> ee_pose published', [ee[k] - js[k] for k in ks], False),
     ]
@@ -252,11 +255,14 @@ def run_ring(out_dir, domain_id, cycles, warmup, sampler):
     return run_ring_variant(out_dir, domain_id, REFERENCE, cycles, warmup, sampler)
 
 
-def run_graph_case(config, out_dir, domain_id, sampler):
+def run_graph_case(config, out_dir, domain_id, sampler, publish_time='receive'):
     from bringup_scripts.experiments.graph import run_graph
     t0 = time.perf_counter()
-    trace, extra = run_graph(config, out_dir, domain_id=domain_id)
+    t0_wall = time.time()
+    trace, extra = run_graph(config, out_dir, domain_id=domain_id, publish_time=publish_time)
     wall = time.perf_counter() - t0
+    # The recorder writes metadata.yaml last, when it closes the bag: spawn .. bag closed, the issue's "end to end".
+    closed = os.path.getmtime(os.path.join(extra['bag'], 'metadata.yaml')) - t0_wall
     run_dir = os.path.join(out_dir, 'runs', config.name)
     times = bag_publish_times(extra['bag'])
     samples = len(trace)
@@ -264,7 +270,7 @@ def run_graph_case(config, out_dir, domain_id, sampler):
     steady0, steady1 = js[0], js[samples]  # sample 0 published .. the joint_states that ends the run
     log_start, log_done, log_samples = controller_log_times(os.path.join(run_dir, 'logs', 'kinematic_controller.log'))
     stages, late = stage_breakdown(times, samples)
-    return {'samples': samples, 'wall': wall, 'steady': (steady0, steady1), 'log': (log_start, log_done),
+    return {'samples': samples, 'wall': wall, 'closed': closed, 'publish_time': publish_time, 'steady': (steady0, steady1), 'log': (log_start, log_done),
             'log_samples': log_samples, 'stages': stages, 'late_path_speed': late,
             'cpu': sampler.cpu_between(steady0, steady1), 'machine': sampler.machine_between(steady0, steady1),
             'params': os.path.join(run_dir, 'params.yaml'),
@@ -428,6 +434,9 @@ def main(argv=None):
     parser.add_argument('--skip-no-recorder', action='store_true', help='skip the graph run without the recorder')
     parser.add_argument('--py-spy', metavar='BIN', help='also profile the no-recorder graph (an extra, untimed run) '
                         'with this py-spy executable, e.g. one installed in a separate venv under /tmp')
+    parser.add_argument('--publish-time', choices=('receive', 'source'), default='receive',
+                        help="the recorder's publish_time (sm_record --publish-time): receive (the graph's "
+                             'default) or source (exact stage times, twice the recorder\'s CPU per message)')
     parser.add_argument('--keep', metavar='DIR', help='write outputs (logs, bag, params) here instead of a temp dir')
     parser.add_argument('--role', help=argparse.SUPPRESS)
     args, rest = parser.parse_known_args(argv)
@@ -462,7 +471,7 @@ def main(argv=None):
     try:
         ring = run_ring(os.path.join(out, 'ring'), args.domain_base, cycles, args.warmup, sampler)
         print(f'bench_graph: ring done ({ring["seconds"]:.2f} s)', flush=True)
-        graph = run_graph_case(config, os.path.join(out, 'graph'), args.domain_base + 1, sampler)
+        graph = run_graph_case(config, os.path.join(out, 'graph'), args.domain_base + 1, sampler, args.publish_time)
         print(f'bench_graph: run_graph done ({graph["wall"]:.1f} s)', flush=True)
         norec = None
         if not args.skip_no_recorder:
@@ -489,7 +498,9 @@ def main(argv=None):
     if graph['log'][0] and graph['log'][1]:
         rows.append(rate_row('  same run, controller log: start line -> done (incl. discovery, barrier)',
                              graph['samples'], graph['log'][1] - graph['log'][0], ring_rate))
-    rows.append(rate_row('  same run, run_graph() end to end (IK, spawn, run, bag close + read)',
+    rows.append(rate_row('  same run, end to end: spawn .. bag closed (IK, spawn, discovery, run, close)',
+                         graph['samples'], graph['closed'], ring_rate))
+    rows.append(rate_row('  same run, run_graph() whole (the above, then the bag read back)',
                          graph['samples'], graph['wall'], ring_rate))
     if norec:
         rows.append(rate_row(f'{config.name} lock-step, 3 processes, no recorder: first sample -> done',
@@ -509,7 +520,8 @@ def main(argv=None):
                  'other load, cores'], cpu_rows, ['<', '<', '>', '>', '>']))
     print('(other load: what the rest of the machine used meanwhile; above ~0.1 the rates above are disturbed)')
 
-    print('\n## Where one lock-step sample goes (run_graph with recorder; bag source timestamps)\n')
+    times = 'senders\' timestamps' if graph['publish_time'] == 'source' else 'the recorder\'s receive times'
+    print(f'\n## Where one lock-step sample goes (run_graph with recorder; bag publish times: {times})\n')
     print(table(['stage', 'mean us', 'median us'],
                 [[label, f'{mean:.0f}', f'{med:.0f}'] for label, mean, med in graph['stages']]))
     print(f'(indented rows add up to the period in the mean; path_speed(k-1) came after joint_states(k) '

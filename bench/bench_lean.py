@@ -9,7 +9,7 @@ Shows, measured in one run on this machine (``paper_case('regular', 4)`` for the
   ``EventsExecutor.spin_once(timeout)`` or ``SingleThreadedExecutor.spin_once(timeout)``;
   cycles/s and CPU per cycle per process;
 * the lock-step graph through ``graph.run_graph`` with the recorder (steady state from the bag's
-  source timestamps, and end to end: spawn to bag closed and read back), with ``serialized_io``
+  publish times, the recorder's receive times, and end to end: spawn to bag closed), with ``serialized_io``
   true (the default) and false, and without the recorder (first sample to done); each as a ratio
   to the objects ring with EventsExecutor (the issue's reference) measured in the same run;
 * the real-time graph (event trigger; recorder on; ee_pose and supervisor_state every 10th sample)
@@ -155,8 +155,8 @@ def main(argv=None):
             rows.append([f'recorder, serialized_io {str(serialized).lower()}: steady state', f'{g["samples"]:,}',
                          f'{steady:.2f}', f'{g["samples"] / steady:,.0f}', ratio(g['samples'] / steady),
                          cpu_text(g['cpu'], g['samples'], GRAPH_ORDER), f'{other_load(g, steady):.2f}'])
-            rows.append(['  same run, end to end (spawn .. bag closed, read back)', f'{g["samples"]:,}',
-                         f'{g["wall"]:.2f}', f'{g["samples"] / g["wall"]:,.0f}', ratio(g['samples'] / g['wall']),
+            rows.append(['  same run, end to end (spawn .. bag closed)', f'{g["samples"]:,}',
+                         f'{g["closed"]:.2f}', f'{g["samples"] / g["closed"]:,.0f}', ratio(g['samples'] / g['closed']),
                          '', ''])
         n = graphs.get('norec')
         if n:
@@ -168,7 +168,8 @@ def main(argv=None):
                      'other load, cores'], rows, ['<', '>', '>', '>', '>', '<', '>']))
         g = graphs.get(True)
         if g:
-            print('\nWhere one lock-step sample goes (serialized_io true, recorder; bag source timestamps):\n')
+            print('\nWhere one lock-step sample goes (serialized_io true, recorder; bag publish times: the recorder\'s '
+                  'receive times, shifted by its lag):\n')
             print(table(['stage', 'mean us', 'median us'],
                         [[label, f'{mean:.0f}', f'{med:.0f}'] for label, mean, med in g['stages']]))
     if realtime:

@@ -59,6 +59,11 @@ launch:
     default: '1000'
     description: "sm_record's queue depth per topic: what it can fall behind by before losing messages"
 - arg:
+    name: record_publish_time
+    default: receive
+    description: "sm_record's publish_time: receive (the wall clock when it takes a message; half the CPU per message) or source (the sender's timestamp, as Jazzy's rosbag2)"
+    choice: [{value: receive}, {value: source}]
+- arg:
     name: record_metadata
     default: 'sm_speed_supervisor.launch={"scenario": "$(var scenario)", "mode": "$(var mode)"}'
     description: an MCAP metadata record, NAME=JSON-object (sm_paper stores the run's configuration here)
@@ -76,6 +81,8 @@ launch:
       value: $(equals $(var mode) lockstep)
     - name: wall_clock_origin
       value: $(equals $(var mode) lockstep)
+    - name: publish_time
+      value: $(var record_publish_time)
 
 - node:
     pkg: puma_sim

@@ -351,14 +351,16 @@ def test_sigint_records_every_message_in_sim_time(tmp_path, ros_node, recorders)
         sorted((m.clock.sec, m.clock.nanosec) for m in sent['/clock'])
 
 
-def test_sigterm_finishes_the_bag(tmp_path, ros_node, recorders):
+@pytest.mark.parametrize('publish_time', ['source', 'receive'])
+def test_sigterm_finishes_the_bag(tmp_path, ros_node, recorders, publish_time):
+    """publish_time 'receive' (the EventsExecutor path) is set as a parameter, as a launch file does."""
     from sensor_msgs.msg import JointState
 
-    ns = '/sm_rec_term'
+    ns = f'/sm_rec_term_{publish_time}'
     bag_dir = tmp_path / 'term_bag'
     rec = RecorderProcess(tmp_path, bag_dir, ['joint_states:sensor_msgs/msg/JointState',
                                        'unheard:std_msgs/msg/String'],
-                   '--depth', '500', '--ros-args', '-r', f'__ns:={ns}')
+                   '--depth', '500', '--ros-args', '-r', f'__ns:={ns}', '-p', f'publish_time:={publish_time}')
     recorders.append(rec)
     node = ros_node('sm_rec_term_pub', ns)
     pub = node.create_publisher(JointState, 'joint_states', reliable())
@@ -383,8 +385,11 @@ def test_sigterm_finishes_the_bag(tmp_path, ros_node, recorders):
     assert {t: len(v) for t, v in got.items()} == counts
     assert [js_tuple(m) for m in by_publish_time(got[f'{ns}/joint_states'])] == \
         [js_tuple(m) for m in sent]
-    for log_ns, pub_ns, _ in got[f'{ns}/joint_states']:
-        assert wall_start <= pub_ns <= log_ns <= wall_end + 10**9   # wall time without sim time
+    for log_ns, pub_ns, _ in got[f'{ns}/joint_states']:   # wall time without sim time
+        if publish_time == 'source':
+            assert wall_start <= pub_ns <= log_ns <= wall_end + 10**9
+        else:  # taken right after log_time, in the recorder
+            assert wall_start <= log_ns <= pub_ns <= log_ns + 10**8 and pub_ns <= wall_end + 10**9
 
     channels = check_mcap_layout(mcap_path(bag_dir), types, counts)
     # No publisher: the subscription's own QoS.
@@ -401,6 +406,17 @@ def test_sigterm_finishes_the_bag(tmp_path, ros_node, recorders):
     with AnyReader([bag_dir]) as reader:
         decoded = [reader.deserialize(d, c.msgtype) for c, _, d in reader.messages()]
     assert sorted(js_tuple(m) for m in decoded) == sorted(js_tuple(m) for m in sent)
+
+
+def test_bad_publish_time_parameter_is_one_line_and_exit_2(tmp_path):
+    bag_dir = tmp_path / 'never'
+    done = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.recorder', '--output', str(bag_dir),
+                           '--topic', 'x:std_msgs/msg/String', '--ros-args', '-p', 'publish_time:=bogus'],
+                          env=child_env(), capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "sm_record: error: parameter publish_time must be one of source, receive, got 'bogus'"]
+    assert not bag_dir.exists()
 
 
 # ---------------------------------------------------------------------- in-process tests ------

@@ -373,7 +373,8 @@ def test_paper_launch_defaults_and_cases_1_to_3(tmp_path):
     assert sim[-2:] == ['-r', 'joint_speed_command:=joint_speed_saturated']
     record = procs[0].argv
     assert record[record.index('--output') + 1] == 'bags/paper-regular'
-    assert params_of(record) == [{'/sm_record': {'ros__parameters': {'use_sim_time': True, 'wall_clock_origin': True}}}]
+    assert params_of(record) == [{'/sm_record': {'ros__parameters': {'use_sim_time': True, 'wall_clock_origin': True,
+                                                                          'publish_time': 'receive'}}}]
     controller = params_of(procs[3].argv)
     assert controller[1]['/kinematic_controller']['ros__parameters'] == {
         'mode': 'lockstep', 'saturation': 'directional', 'path_speed_source': 'topic'}

@@ -402,14 +402,15 @@ class KinematicControllerNode(Node):
         self.progress.touch(self.now_ns())
         desired = self.speeds_out.message(stamp_ns, velocity=out.q_dot_d)
         saturated = self.speeds_out.message(stamp_ns, velocity=out.q_dot_ds)
-        if self.mode == 'realtime':  # the simulator's deadline waits for q_dot_ds only: send it first
+        # q_dot_ds first: the simulator's next step (the loop's critical path) waits for it only.
+        if self.mode == 'realtime':
             self.saturated_pub.publish(saturated)
             self.desired_pub.publish(desired)
             if self.answers is not None:
                 self.answers.sent(stamp_ns)
         else:
-            self.publish(self.desired_pub, desired)
             self.publish(self.saturated_pub, saturated)
+            self.publish(self.desired_pub, desired)
         if self.marker_decimation and (self.samples - 1) % self.marker_decimation == 0:
             self.publish(self.marker_pub, reference_markers(stamp_ns, self.reference_line, out.p_ref[:3]))
         if (self.samples - 1) % self.state_decimation:

@@ -127,10 +127,13 @@ def start_barrier(config):
     return [f'{topic}:{n}' for topic, n in counts.items()]
 
 
-def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None, realtime=None, serialized_io=True):
+def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None, realtime=None, serialized_io=True,
+              publish_time='receive'):
     """Run ``config`` through the graph; returns ``(trace, {'bag': path, 'domain_id': id})``.
 
-    ``serialized_io``: see :func:`node_parameters`.
+    ``serialized_io``: see :func:`node_parameters`. ``publish_time``: the recorder's (``sm_record
+    --publish-time``): 'receive' costs half the CPU per message, 'source' keeps the senders' timestamps
+    (``bench/bench_graph.py`` reads where a sample's time goes from them).
 
     ``realtime``: :class:`RealtimeOptions` (default ones if None); with ``record=False`` the trace is None.
     """
@@ -151,7 +154,7 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None, re
     with open(params_file, 'w') as f:
         f.write(params_yaml(params))
 
-    processes = graph_processes(config, mode, params_file, bag_dir, record_bag, run_dir)
+    processes = graph_processes(config, mode, params_file, bag_dir, record_bag, run_dir, publish_time)
     claimed = False
     if domain_id is None:
         domain_id, claimed = domain_for_run()
@@ -199,7 +202,7 @@ def paper_launch_file():
 RECORD_DEPTH = 20000
 
 
-def launch_arguments(config, mode, params_file, bag_dir, record_bag):
+def launch_arguments(config, mode, params_file, bag_dir, record_bag, publish_time='receive'):
     """paper.launch.yaml's arguments for one case: its scenario, the per-run params file, the bag."""
     topics = dict(RECORDED_TOPICS, **(SUPERVISOR_TOPICS if config.supervised else {}))
     return {
@@ -209,14 +212,14 @@ def launch_arguments(config, mode, params_file, bag_dir, record_bag):
         'bag': os.path.abspath(bag_dir),
         'record_topics': ','.join(f'{topic}:{type_name}' for topic, type_name in topics.items()),
         'record_metadata': f'{RUN_METADATA}={json.dumps({"config": json.dumps(config.to_dict())})}',
-        'record_depth': str(RECORD_DEPTH),
+        'record_depth': str(RECORD_DEPTH), 'record_publish_time': publish_time,
     }
 
 
-def graph_processes(config, mode, params_file, bag_dir, record_bag, run_dir):
+def graph_processes(config, mode, params_file, bag_dir, record_bag, run_dir, publish_time='receive'):
     """The processes paper.launch.yaml starts for one case (recorder, simulator, supervisor, controller)."""
     launch_file = yaml_launch.load(paper_launch_file())
-    return launch_file.evaluate(launch_arguments(config, mode, params_file, bag_dir, record_bag),
+    return launch_file.evaluate(launch_arguments(config, mode, params_file, bag_dir, record_bag, publish_time),
                                 params_dir=run_dir)
 
 

@@ -19,7 +19,7 @@ Each topic is subscribed with ``raw=True`` and an explicit QoS (reliable, volati
 flush) and every message's CDR bytes are written exactly as received, never decoded; log_time is the node's now()
 (sim time with ``--use-sim-time`` or the ``use_sim_time`` parameter, shifted to the wall clock at start with
 ``--wall-clock-origin``), publish_time the source
-timestamp. A topic's MCAP channel is registered at its first message, with the offered QoS
+timestamp (``--publish-time receive``: the wall clock when the recorder takes it). A topic's MCAP channel is registered at its first message, with the offered QoS
 profiles and the type hash of the publishers discovered then (``get_publishers_info_by_topic``); topics that never got a message
 are registered at close with the subscription's QoS and the hash from the installed type
 description. SIGINT, SIGTERM or SIGHUP: stop, deliver what is queued, close the bag (summary,
@@ -31,11 +31,13 @@ chunk in progress is closed and written to the OS, and a background thread fdata
 period at most; a power loss at most that plus one fdatasync. ``sm_bag_recover`` turns what is
 left into a complete bag.
 
-Spinning: a loop of ``SingleThreadedExecutor.spin_once(timeout_sec=0.1)``. rclpy 7.1.6's
-EventsExecutor cannot be used: it raises ``SystemError: null argument to internal routine`` for
-any subscription callback that takes the MessageInfo (needed for the source timestamp). Every
-message goes through the executor (public rclpy API only; ~100-150 us each): the graph engine
-gives the recorder a deep queue per topic, so it may fall behind a lock-step run and catch up.
+Spinning: a loop of ``spin_once(timeout_sec=0.1)``. With ``--publish-time source`` (the default, as
+Jazzy's rosbag2) a SingleThreadedExecutor: rclpy 7.1.6's EventsExecutor raises ``SystemError: null
+argument to internal routine`` for any subscription callback that takes the MessageInfo, which holds
+the source timestamp. ``--publish-time receive`` needs no MessageInfo and spins an EventsExecutor,
+about half the CPU per message (bench/bench_recorder.py). Every message goes through the executor
+(public rclpy API only): the graph engine gives the recorder a deep queue per topic, so it may fall
+behind a lock-step run and catch up.
 """
 
 import argparse
@@ -71,6 +73,8 @@ SPIN_TIMEOUT = 0.1
 DEFAULT_DEPTH = 1000
 #: ms between graph queries for topics to discover (rosbag2's --polling-interval default).
 POLLING_INTERVAL_MS = 100
+#: What publish_time holds: the publisher's source timestamp, or the wall clock when the recorder takes it.
+PUBLISH_TIMES = ('source', 'receive')
 
 
 def parse_topic(spec: str):
@@ -215,6 +219,10 @@ def build_parser():
                         help='with sim time: log_time = the wall clock at start + sim time, so the bag of a '
                              'simulation whose clock starts at 0 sits at its real date on a timeline '
                              '(Foxglove); header stamps stay as sent (wall_clock_origin parameter)')
+    parser.add_argument('--publish-time', choices=PUBLISH_TIMES, default='source',
+                        help="publish_time of each message: 'source', the publisher's timestamp (as Jazzy's "
+                             "rosbag2), or 'receive', the wall clock when the recorder takes it: about half "
+                             'the CPU per message (EventsExecutor) (publish_time parameter; default source)')
     parser.add_argument('--metadata', action='append', type=parse_metadata, default=[], metavar='NAME=JSON',
                         help='an MCAP metadata record written at the start of the bag: NAME and a JSON '
                              'object whose values are stored as strings (non-strings JSON-encoded)')
@@ -251,7 +259,7 @@ class Recorder(Node):
     """
 
     def __init__(self, writer, topics, depth=DEFAULT_DEPTH, use_sim_time=False, context=None,
-                 topic_filter=None, include_unpublished=False, wall_clock_origin=False):
+                 topic_filter=None, include_unpublished=False, wall_clock_origin=False, publish_time='source'):
         overrides = [Parameter('use_sim_time', Parameter.Type.BOOL, True)] if use_sim_time \
             else []
         # No parameter services: fewer entities in every wait of the executor (each message pays for them).
@@ -265,6 +273,11 @@ class Recorder(Node):
         self.log_offset_ns = time.time_ns() if wall_clock_origin and self.use_sim_time else 0
         if wall_clock_origin and not self.use_sim_time:
             self.get_logger().warning('--wall-clock-origin has no effect without sim time (--use-sim-time)')
+        # --publish-time or the publish_time parameter (a launch file's choice)
+        self.publish_time = self.declare_parameter('publish_time', publish_time).value
+        if self.publish_time not in PUBLISH_TIMES:
+            raise ValueError(f"parameter publish_time must be one of {', '.join(PUBLISH_TIMES)}, "
+                             f'got {self.publish_time!r}')
         self.qos = subscription_qos(depth)
         self.topics = {}          # resolved name -> type name
         self.received = 0
@@ -328,6 +341,13 @@ class Recorder(Node):
         self._left_out.add(name)
         self.get_logger().warning(f'{name} is not recorded: {why}')
 
+    def make_executor(self):
+        """EventsExecutor for receive times; source timestamps need the MessageInfo (see the module doc)."""
+        if self.publish_time == 'receive':
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor(context=self.context)
+        return SingleThreadedExecutor(context=self.context)
+
     def _callback(self, topic):
         clock = self.get_clock()
 
@@ -338,7 +358,14 @@ class Recorder(Node):
             self.writer.write(topic, data, log_time, info['source_timestamp'])
             self.received += 1
 
-        return record
+        def record_receive_time(data):
+            log_time = clock.now().nanoseconds + self.log_offset_ns
+            if not self.writer.has_topic(topic):
+                self.add_topic(topic)
+            self.writer.write(topic, data, log_time, time.time_ns())
+            self.received += 1
+
+        return record_receive_time if self.publish_time == 'receive' else record
 
     def check_offered_qos(self):
         """Warn once per publisher whose offered QoS the recorder's subscription cannot match (graph cache).
@@ -449,8 +476,9 @@ def main(argv=None):
                                    excludes=args.exclude, exclude_names=args.exclude_topics,
                                    include_hidden=args.include_hidden_topics)
         node = Recorder(writer, args.topics, args.depth, args.use_sim_time, context,
-                        topic_filter, args.include_unpublished_topics, args.wall_clock_origin)
-        executor = SingleThreadedExecutor(context=context)
+                        topic_filter, args.include_unpublished_topics, args.wall_clock_origin,
+                        args.publish_time)
+        executor = node.make_executor()
         executor.add_node(node)
         discovering = node.topic_filter.discovers
         print(f'sm_record: recording {len(node.topics)} topics to {args.output}'
@@ -495,6 +523,9 @@ def main(argv=None):
     except bag.BagError as exc:
         print(f'sm_record: error: {exc}', file=sys.stderr, flush=True)
         code = 1
+    except ValueError as exc:        # a bad parameter value (params file, -p): misconfiguration
+        print(f'sm_record: error: {exc}', file=sys.stderr, flush=True)
+        code = 2
     except OSError as exc:           # e.g. the disk is full: keep what is written, say so
         print(f'sm_record: error: writing {args.output}: {exc.strerror or exc}',
               file=sys.stderr, flush=True)
