@@ -7,6 +7,7 @@
   <maintainer email="dev@sm-speed-supervisor.invalid">sm-speed-supervisor developers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>sm_speed_supervisor</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>

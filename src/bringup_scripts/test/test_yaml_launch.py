@@ -400,3 +400,21 @@ def test_supervisor_launch_remaps_and_params_file(tmp_path):
     assert procs.argv[-12:] == ['-r', '__ns:=/arm', '--params-file', '/etc/hostname', '-r', 'joint_speed_desired:=qd',
                                 '-r', 'joint_speed_saturated:=qs', '-r', 'path_speed:=rate',
                                 '-r', 'path_speed_stamped:=rate_st']
+
+
+def test_graph_environment_gives_the_fastdds_profile_unless_one_is_set():
+    import xml.etree.ElementTree as ET
+
+    from bringup_scripts.launcher.process import FASTDDS_PROFILES_VARIABLE, graph_environment
+    env = graph_environment(7, base={'PATH': '/bin'})
+    assert env['ROS_DOMAIN_ID'] == '7' and env['ROS_AUTOMATIC_DISCOVERY_RANGE'] == 'LOCALHOST'
+    profile = env[FASTDDS_PROFILES_VARIABLE]
+    ns = {'dds': 'http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles'}
+    writer = ET.parse(profile).getroot().find('dds:profiles/dds:data_writer', ns)
+    assert writer.get('is_default_profile') == 'true'
+    period = writer.find('dds:times/dds:heartbeatPeriod', ns)
+    assert (period.find('dds:sec', ns).text, period.find('dds:nanosec', ns).text) == ('0', '50000000')
+    for variable in (FASTDDS_PROFILES_VARIABLE, 'FASTDDS_DEFAULT_PROFILES_FILE'):   # the caller's own profiles win
+        env = graph_environment(7, base={variable: '/mine.xml'})
+        assert env[variable] == '/mine.xml' and (variable == FASTDDS_PROFILES_VARIABLE) == (
+            FASTDDS_PROFILES_VARIABLE in env)

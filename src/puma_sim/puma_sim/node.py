@@ -126,8 +126,9 @@ def set_timer_slack_ns(ns):
         pass
 
 
-#: End-effector positions kept for the path marker (at 20-sample decimation and 1 ms: the last 40 s).
-MARKER_PATH_POINTS = 2000
+#: End-effector positions kept for the path marker (at 20-sample decimation and 1 ms: the last 10 s, longer than
+#: a paper run). The marker is built and sent on the simulator's loop: 2,000 points cost ~4 ms every 20th sample.
+MARKER_PATH_POINTS = 500
 MARKER_FRAME = markers.MARKER_FRAME
 
 
