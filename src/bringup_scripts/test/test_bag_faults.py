@@ -379,3 +379,68 @@ def test_writer_flush_closes_the_chunk_and_syncs(tmp_path):
     assert writer.sync_stats[0] == syncs
     writer.close()
     assert write_bag(tmp_path / 'n', n=1, fsync=False).sync_stats == (0, 0.0)
+
+
+def test_recover_when_the_first_chunk_with_every_channel_record_is_lost(tmp_path):
+    """Four channels announced in the first chunk, all with the same message count, and a fifth
+    announced later: the first chunk fails its CRC and the file is cut before its last chunk (no
+    summary). The four are told apart by their first message's type (metadata.yaml lists the
+    topics); the fifth keeps its type from the schema record written again beside its channel."""
+    from io import BytesIO
+
+    from mcap.reader import make_reader
+    from rosbags.typesys import Stores, get_typestore
+    t = get_typestore(Stores.ROS2_JAZZY).types
+    # (A Clock of a small sec would also read as a String of that length: types of one size are
+    # ambiguous, and an orphan of one then stays unrecovered.)
+    stamp = t['builtin_interfaces/msg/Time'](sec=100000, nanosec=0)
+    header = t['std_msgs/msg/Header'](stamp=stamp, frame_id='base')
+    payloads = {
+        '/js': (JS, lambda i: joint_state_cdr(i)),
+        '/pose': ('geometry_msgs/msg/PoseStamped', lambda i: cdr(
+            'geometry_msgs/msg/PoseStamped', header=header, pose=t['geometry_msgs/msg/Pose'](
+                position=t['geometry_msgs/msg/Point'](x=float(i), y=0.0, z=0.0),
+                orientation=t['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0)))),
+        '/clock': ('rosgraph_msgs/msg/Clock', lambda i: cdr('rosgraph_msgs/msg/Clock', clock=stamp)),
+        '/count': ('std_msgs/msg/String', lambda i: cdr('std_msgs/msg/String', data=f'count {i}')),
+    }
+    src = tmp_path / 'src'
+    writer = bag.BagWriter(src, chunk_size=1 << 20, fsync=False)    # only flush() ends a chunk
+    for topic, (type_name, _) in payloads.items():
+        writer.add_topic(topic, type_name, bag.qos_profiles_yaml([]))
+    k = 0
+    for chunk in range(4):
+        if chunk == 1:
+            writer.add_topic('/late', JS, bag.qos_profiles_yaml([]))
+        for _ in range(10):
+            for topic, (_, payload) in payloads.items():
+                writer.write(topic, payload(k), 10**9 + k, 10**9 + k)
+            if chunk >= 1:
+                writer.write('/late', joint_state_cdr(k), 10**9 + k, 10**9 + k)
+            k += 1
+        writer.flush()
+    writer.close()
+    data = writer.path.read_bytes()
+    chunks = sorted(make_reader(BytesIO(data)).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    assert len(chunks) == 4
+    first = chunks[0]
+    damaged = bytearray(data[:chunks[-1].chunk_start_offset])           # cut: no summary, no footer
+    damaged[first.chunk_start_offset + first.chunk_length - 1] ^= 0x01   # in a message: the CRC fails
+    broken = tmp_path / 'broken'
+    broken.mkdir()
+    (broken / writer.path.name).write_bytes(bytes(damaged))
+    (broken / 'metadata.yaml').write_bytes((src / 'metadata.yaml').read_bytes())
+
+    result = bag.recover(broken, tmp_path / 'out', ignore_crc=True)
+    expected = {'/js': 20, '/pose': 20, '/clock': 20, '/count': 20, '/late': 20}
+    assert result.counts == expected
+    assert open_with_rosbags_and_mcap(tmp_path / 'out') == expected
+    assert bag.bag_topics(tmp_path / 'out') == {topic: type_name for topic, (type_name, _) in payloads.items()} | {
+        '/late': JS}
+    for topic in payloads:
+        assert any(f'the channel record of {topic} is lost' in note for note in result.notes), result.notes
+    assert sequence(bag.read_bag(tmp_path / 'out')['/late']) == list(range(10, 30))
+
+    (broken / 'metadata.yaml').unlink()  # no metadata.yaml: the four are lost, /late is not
+    result = bag.recover(broken, tmp_path / 'out2', ignore_crc=True)
+    assert result.counts == {'/late': 20}

@@ -76,3 +76,23 @@ def decoder_for(topic: str, type_name: str, schema_encoding: str,
             f'{schema_encoding or "none"!r}) and it is not installed ({exc}); read with '
             'decode=False or install its package') from None
     return _ros2msg_decoder(type_name, text)
+
+
+_JAZZY_TYPES = []
+
+
+def is_exactly(type_name: str, data: bytes):
+    """True if CDR ``data`` is one whole message of ``type_name``, False if not, None if the type is
+    not among Jazzy's standard ones (rosbags' typestore; it checks the size, so e.g. a JointState's
+    bytes are no PoseStamped even though its first fields would read as one)."""
+    if not _JAZZY_TYPES:
+        from rosbags.typesys import Stores, get_typestore
+        _JAZZY_TYPES.append(get_typestore(Stores.ROS2_JAZZY))
+    store = _JAZZY_TYPES[0]
+    if type_name not in store.fielddefs:
+        return None
+    try:
+        store.deserialize_cdr(bytes(data), type_name)
+    except Exception:    # rosbags raises its SerdeError and stdlib errors on bytes of another type
+        return False
+    return True

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Dict, List, Optional
 
 
+from .decode import is_exactly
 from .errors import BagWriteError, CorruptBagError, MessageTypeError, NotRos2BagError, QosError
 from .layout import (MCAP_MAGIC, MCAP_STORAGE, METADATA_FILENAME, PROFILE, ROS_DISTRO,
                      BagSource, bag_source, check_ros2_channel, load_yaml)
@@ -150,6 +151,7 @@ class _Channels:
         self.channels: Dict[int, object] = {}
         self.messages: Dict[int, int] = {}      # channel id -> messages seen
         self.from_metadata: Dict[int, str] = {}  # channel id -> topic, matched via metadata.yaml
+        self.first_data: Dict[int, bytes] = {}  # channel id -> its first message's bytes (to match an orphan's type)
 
 
 def _collect(file: Path, result: FileResult, known: _Channels):
@@ -167,15 +169,37 @@ def _collect(file: Path, result: FileResult, known: _Channels):
             known.channels.setdefault(record.id, record)
         elif isinstance(record, r.Message):
             known.messages[record.channel_id] = known.messages.get(record.channel_id, 0) + 1
+            known.first_data.setdefault(record.channel_id, record.data)
             result.messages += 1
 
 
-def _add_topics(file: Path, known: _Channels, topics: dict) -> None:
-    """``topics`` (topic -> :class:`.reader.TopicInfo`) from the channels of one file."""
+def _metadata_types(metadata: Optional[dict]) -> Dict[str, str]:
+    """topic -> type name, as metadata.yaml lists them ({} without a readable one)."""
+    types = {}
+    for entry in (metadata or {}).get('topics_with_message_count') or []:
+        try:
+            types[str(entry['topic_metadata']['name'])] = str(entry['topic_metadata']['type'])
+        except (KeyError, TypeError):
+            continue
+    return types
+
+
+def _add_topics(file: Path, known: _Channels, topics: dict, metadata: Optional[dict], notes: List[str]) -> None:
+    """``topics`` (topic -> :class:`.reader.TopicInfo`) from the channels of one file.
+
+    A channel whose schema record was in a lost chunk (a writer that writes each schema once, as
+    rosbag2 does) takes its type from metadata.yaml; the definition is then the installed type's.
+    """
+    listed = _metadata_types(metadata)
     for record in known.channels.values():
         schema = known.schemas.get(record.schema_id)
-        check_ros2_channel(file, schema, record)
-        entry = topic_info(schema, record)
+        if schema is None and record.topic in listed and record.message_encoding == 'cdr':
+            entry = topic_info(None, record)._replace(type_name=listed[record.topic])
+            notes.append(f'{file}: the schema record of {record.topic} is lost; its type is taken from '
+                         f'metadata.yaml, {entry.type_name}')
+        else:
+            check_ros2_channel(file, schema, record)
+            entry = topic_info(schema, record)
         try:    # the form of the version written (9: policy names), whatever the source's
             entry = entry._replace(offered_qos_profiles=qos_profiles_yaml(
                 parse_qos_profiles(entry.offered_qos_profiles)))
@@ -189,8 +213,12 @@ def _add_topics(file: Path, known: _Channels, topics: dict) -> None:
 
 def _match_orphans(known: _Channels, topics: dict, metadata: Optional[dict], notes: List[str],
                    file: Path, report: ScanReport) -> None:
-    """Channels with messages but no channel record left (it was in a lost chunk): matched to
-    the one topic of metadata.yaml with no channel, or to the topic with the same message count."""
+    """Channels with messages but no channel record left (it was in a lost chunk): matched to a topic
+    of metadata.yaml with no channel. A topic is a candidate if it has at least as many messages and
+    the orphan's first message is one whole message of its type (:func:`.decode.is_exactly`; a type
+    rosbags does not know stays a candidate); an orphan with one candidate left, or with one of the
+    same message count, is matched, and that topic is no candidate for the others; the last orphan
+    and the last topic left are matched whatever metadata.yaml counted."""
     orphans = sorted(c for c in known.messages if c not in known.channels)
     if not orphans:
         return
@@ -204,19 +232,31 @@ def _match_orphans(known: _Channels, topics: dict, metadata: Optional[dict], not
         except (KeyError, TypeError, ValueError):
             continue
     free = {name: v for name, v in listed.items() if name not in topics}
+    matched = {}
+    progress = True
+    while progress:
+        progress = False
+        for channel in orphans:
+            if channel in matched:
+                continue
+            seen = known.messages[channel]
+            fits = [n for n, v in free.items() if v[3] >= seen
+                    and is_exactly(v[0], known.first_data[channel]) is not False]
+            same = [n for n in fits if free[n][3] == seen]
+            name = fits[0] if len(fits) == 1 else same[0] if len(same) == 1 else None
+            if name is not None:
+                matched[channel] = (name, free.pop(name))
+                progress = True
+    rest = [c for c in orphans if c not in matched]
+    if len(rest) == 1 and len(free) == 1:   # the last of both, whatever metadata.yaml counted
+        matched[rest[0]] = free.popitem()
     for channel in orphans:
-        name = None
-        if len(orphans) == 1 and len(free) == 1:
-            name = next(iter(free))
-        else:
-            same = [n for n, v in free.items() if v[3] == known.messages[channel]]
-            name = same[0] if len(same) == 1 else None
-        if name is None:
+        if channel not in matched:
             notes.append(f'{file}: {known.messages[channel]} message(s) on channel {channel}, whose '
                          'channel record is lost and which metadata.yaml does not identify: not '
                          'recovered')
             continue
-        type_name, qos, type_hash, _count = free.pop(name)
+        name, (type_name, qos, type_hash, _count) = matched[channel]
         try:
             qos = qos_profiles_yaml(parse_qos_profiles(qos))
         except QosError:
@@ -293,7 +333,7 @@ def recover(source, output=None, force: bool = False, ignore_crc: bool = False) 
             raise CorruptBagError(f'{file}: nothing to recover '
                                   f'({result.report.damage or "no record"} '
                                   f'at byte {result.report.damage_offset})')
-        _add_topics(file, known, topics)
+        _add_topics(file, known, topics, bag.metadata, notes)
         recovery.files.append(result)
         channels.append(known)
     for file, known, result in zip(files, channels, recovery.files):

@@ -164,7 +164,7 @@ class BagWriter:
         self.path = self.bag_dir / entry.relative_path
         self._stream = open(self.path, 'wb')
         self._files.append(entry)
-        self._schemas: Dict[str, int] = {}
+        self._schemas: Dict[str, tuple] = {}   # type name -> (schema id, file position when written)
         self._synced_size = 0
         self._syncer = _Syncer(self._stream.fileno()) if self._fsync else None
         if self._syncer is not None:
@@ -192,12 +192,17 @@ class BagWriter:
                 self._stream.close()
 
     def _register(self, topic: _Topic) -> None:
-        schema_id = self._schemas.get(topic.type_name)
-        if schema_id is None:
+        # A channel's schema record goes into the same chunk as the channel record: if the chunk
+        # that holds the type's schema was written out since (the file grew), the schema is written
+        # again (a new id, the same text). Every chunk then describes its own channels, so a bag that
+        # lost one chunk still knows the types of the channels announced in the others.
+        position = self._stream.tell()
+        schema_id, written_at = self._schemas.get(topic.type_name, (None, None))
+        if schema_id is None or written_at != position:
             schema_id = self._writer.register_schema(
                 name=topic.type_name, encoding=topic.schema_encoding,
                 data=topic.definition.encode('utf-8'))
-            self._schemas[topic.type_name] = schema_id
+            self._schemas[topic.type_name] = (schema_id, position)
         topic.channel_id = self._writer.register_channel(
             topic=topic.name, message_encoding=SERIALIZATION_FORMAT, schema_id=schema_id,
             metadata={'offered_qos_profiles': topic.qos_yaml, 'topic_type_hash': topic.type_hash})
