@@ -123,6 +123,9 @@ class CpuSampler(threading.Thread):
         if '--role' in argv and argv.index('--role') + 1 < len(argv):
             role = argv[argv.index('--role') + 1]
             return 'kinematic_controller' if role == 'controller' else role
+        for arg in argv[1:3]:  # a node the launch file starts: python .../lib/<pkg>/<executable> ...
+            if os.path.basename(arg) in PROCESS_ORDER:
+                return os.path.basename(arg)
         return os.path.basename(argv[0]) if argv and argv[0] else None
 
     def _scan(self):

@@ -35,23 +35,6 @@ from ring import EXPERIMENT_RINGS, RING_VARIANTS, ring_label, run_ring
 from bringup_scripts.launcher import domains
 
 
-class NamedCpuSampler(CpuSampler):
-    """bench_graph's sampler, also naming the nodes the launch file starts (``python .../lib/<pkg>/<exe> ...``)."""
-
-    def _cmd_name(self, pid):
-        name = super()._cmd_name(pid)
-        if name and name.startswith('python'):
-            try:
-                with open(f'/proc/{pid}/cmdline', 'rb') as f:
-                    argv = f.read().decode(errors='replace').split('\0')
-            except OSError:
-                return name
-            for arg in argv[1:3]:
-                if os.path.basename(arg) in GRAPH_ORDER:
-                    return os.path.basename(arg)
-        return name
-
-
 def run_realtime(config, options, out_dir, domain_id, sampler):
     from bench_realtime import run_one
     return run_one(config, options, out_dir, domain_id, sampler)
@@ -94,7 +77,7 @@ def main(argv=None):
     t_start = time.perf_counter()
     tmp = tempfile.TemporaryDirectory(prefix='bench_lean_')
     out = tmp.name
-    sampler = NamedCpuSampler()
+    sampler = CpuSampler()
     sampler.start()
     rings, graphs, realtime = {}, {}, {}
     try:
