@@ -14,6 +14,7 @@ step over a bad chunk, which mcap's indexed reader cannot. A chunk that fails it
 copied (the new bag's CRCs would make altered data look intact).
 """
 
+import contextlib
 from pathlib import Path
 from typing import Dict, List, Optional
 
@@ -351,7 +352,7 @@ def recover(source, output=None, force: bool = False, ignore_crc: bool = False) 
     info = _source_info(source)
     writer = BagWriter(output, custom_data=info.get('custom_data'),
                        ros_distro=info.get('ros_distro', ROS_DISTRO), fsync=False)
-    try:
+    with _closed_on_error(writer):
         def add(topic):
             t = topics[topic]
             writer.add_topic(topic, t.type_name, t.offered_qos_profiles, t.type_hash,
@@ -394,14 +395,21 @@ def recover(source, output=None, force: bool = False, ignore_crc: bool = False) 
             'messages': str(recovery.message_count),
         })
         writer.close()
+    return recovery
+
+
+@contextlib.contextmanager
+def _closed_on_error(writer: BagWriter):
+    """Close ``writer`` if the block fails (what it holds is then a complete bag), and re-raise."""
+    try:
+        yield writer
     except BaseException:
         if not writer.closed:
             try:
                 writer.close()
-            except Exception:
+            except Exception:   # the block's error is the one to report
                 pass
         raise
-    return recovery
 
 
 def _definition(topic: TopicInfo):
@@ -424,7 +432,7 @@ def _convert(source: BagSource, output: Path, force: bool) -> Recovery:
     meta = source.metadata or {}
     writer = BagWriter(output, custom_data=meta.get('custom_data') or None,
                        ros_distro=str(meta.get('ros_distro') or ROS_DISTRO), fsync=False)
-    try:
+    with _closed_on_error(writer):
         for name, t in info.topics.items():
             try:
                 qos = qos_profiles_yaml(parse_qos_profiles(t.offered_qos_profiles))
@@ -439,13 +447,6 @@ def _convert(source: BagSource, output: Path, force: bool) -> Recovery:
             'source': str(source.path), 'complete': 'true', 'damage': '',
             'messages': str(recovery.message_count)})
         writer.close()
-    except BaseException:
-        if not writer.closed:
-            try:
-                writer.close()
-            except Exception:
-                pass
-        raise
     recovery.converted_from = f'{source.storage_identifier}' + (
         f' ({source.compression_mode}-compressed)' if source.compression_mode else '')
     return recovery
