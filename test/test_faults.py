@@ -16,18 +16,15 @@ import time
 
 import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
-from rclpy.parameter_client import AsyncParameterClient
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from bringup_scripts.launcher.process import LaunchError, ProcessGroup, graph_environment, shm_files_in_use, shm_files_of
 from sm_speed_supervisor import ros_io
 from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from probe import Probe  # noqa: E402 (test/probe.py, shared with the other whole-graph tests)
 from bringup_scripts.launcher import domains
 
 DOMAIN = domains.claim(12)   # this module uses DOMAIN + 0..11
@@ -38,67 +35,6 @@ PY = sys.executable
 
 def monotonic_ns():
     return time.monotonic_ns()
-
-
-class Probe:
-    """A test-side node: publishers, recorded subscriptions (arrival time, message), parameter clients."""
-
-    def __init__(self, domain_id):
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node('fault_probe', context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.pubs, self.log = {}, {}
-
-    def pub(self, topic, msg_type=JointState):
-        if topic not in self.pubs:
-            qos = ros_io.DIAGNOSTICS_QOS if topic == '/diagnostics' else ros_io.STREAM_QOS
-            self.pubs[topic] = self.node.create_publisher(msg_type, topic, qos)
-        return self.pubs[topic]
-
-    def sub(self, topic, msg_type=JointState):
-        self.log[topic] = []
-        qos = ros_io.DIAGNOSTICS_QOS if topic == '/diagnostics' else ros_io.STREAM_QOS
-        self.node.create_subscription(msg_type, topic, lambda m: self.log[topic].append((monotonic_ns(), m)), qos)
-        return self.log[topic]
-
-    def spin_for(self, seconds):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.005)
-
-    def wait_until(self, condition, timeout=30.0, what='condition'):
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.01)
-
-    def diagnostics(self, name_part):
-        """Key values of the latest /diagnostics status whose name contains ``name_part``, plus 'message'."""
-        for _, msg in reversed(self.log.get('/diagnostics', [])):
-            for status in msg.status:
-                if name_part in status.name:
-                    return dict({kv.key: kv.value for kv in status.values}, message=status.message)
-        return None
-
-    def messages(self, name_part, since=0):
-        """The /diagnostics messages of statuses named like ``name_part``, received after ``since``."""
-        return [s.message for t, msg in self.log.get('/diagnostics', []) if t > since
-                for s in msg.status if name_part in s.name]
-
-    def set_parameters(self, node_name, **values):
-        client = AsyncParameterClient(self.node, node_name)
-        self.wait_until(lambda: client.services_are_ready(), what=f'{node_name} parameter services')
-        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        self.wait_until(future.done, what='set_parameters')
-        return future.result().results
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 @pytest.fixture

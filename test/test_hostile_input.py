@@ -12,18 +12,15 @@ import sys
 import time
 
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
-from rclpy.parameter_client import AsyncParameterClient
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from bringup_scripts.launcher import domains
 from bringup_scripts.launcher.process import ProcessGroup, graph_environment
 from sm_speed_supervisor import ros_io
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from probe import Probe  # noqa: E402 (test/probe.py, shared with the other whole-graph tests)
 
 DOMAIN = domains.claim(9)   # this module uses DOMAIN + 0..8
 NAMES = [f'joint_{i}' for i in range(1, 7)]
@@ -33,42 +30,17 @@ STALE = 0.2         # stale_timeout of these tests, s
 STALL = 1.0         # a scheduler stall of this loaded shared machine, s (the figures printed are the measurement)
 
 
-class Peer:
-    """A node with its own context (its own DDS participant): publishers, recorded subscriptions."""
+class Peer(Probe):
+    """The supervisor's peer: its two inputs, pairs and streams of pairs; the supervisor's diagnostics and parameters."""
 
     def __init__(self, domain_id, name):
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.log = {}
-        self.inputs = [self.node.create_publisher(JointState, t, ros_io.STREAM_QOS)
-                       for t in ('joint_speed_desired', 'joint_speed_saturated')]
-
-    def sub(self, topic, msg_type):
-        self.log[topic] = []
-        qos = ros_io.DIAGNOSTICS_QOS if topic == '/diagnostics' else ros_io.STREAM_QOS
-        self.node.create_subscription(msg_type, topic, lambda m: self.log[topic].append((time.monotonic_ns(), m)),
-                                      qos)
-        return self.log[topic]
+        super().__init__(domain_id, name, spin_timeout=0.002)
+        self.inputs = [self.pub(t) for t in ('joint_speed_desired', 'joint_speed_saturated')]
 
     def pair(self, stamp_ns, q_dot_d=(0.1,) * 6, q_dot_ds=None, names=NAMES):
         self.inputs[0].publish(ros_io.joint_state(stamp_ns, names, velocity=q_dot_d))
         self.inputs[1].publish(ros_io.joint_state(stamp_ns, names, velocity=q_dot_d if q_dot_ds is None
                                                   else q_dot_ds))
-
-    def spin_for(self, seconds):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.002)
-
-    def wait_until(self, condition, timeout=30.0, what='condition'):
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if time.monotonic() > deadline:
-                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.005)
 
     def stream(self, duration, **pair_args):
         """Pairs every TS s, stamped with the steady clock, for ``duration`` s while spinning."""
@@ -80,24 +52,10 @@ class Peer:
             self.executor.spin_once(timeout_sec=0.001)
 
     def diagnostics(self):
-        for _, msg in reversed(self.log.get('/diagnostics', [])):
-            for status in msg.status:
-                if 'speed supervisor' in status.name:
-                    return dict({kv.key: kv.value for kv in status.values}, message=status.message,
-                                level=status.level)
-        return {}
+        return super().diagnostics('speed supervisor') or {}
 
     def set_parameters(self, **values):
-        client = AsyncParameterClient(self.node, 'sm_speed_supervisor')
-        self.wait_until(client.services_are_ready, what='parameter services')
-        future = client.set_parameters([Parameter(k, value=v) for k, v in values.items()])
-        self.wait_until(future.done, what='set_parameters')
-        return future.result().results
-
-    def close(self):
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
+        return super().set_parameters('sm_speed_supervisor', **values)
 
 
 @pytest.fixture
