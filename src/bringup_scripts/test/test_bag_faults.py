@@ -334,7 +334,8 @@ def test_truncated_read_and_wrong_topic_type(tmp_path):
     seq = sequence(bag.read_bag(cut, allow_truncated=True)['/joint_states'])
     assert 0 < len(seq) < 300 and seq == list(range(len(seq)))
     names = [n for n, _ in bag.iter_metadata(cut, allow_truncated=True)]
-    assert names == [bag_analysis.RUN_METADATA]       # the rosbag2 record comes at close only
+    # the rosbag2 record comes at close only; each channel is announced as it is registered
+    assert names == [bag_analysis.RUN_METADATA, bag.CHANNEL_METADATA, bag.CHANNEL_METADATA]
 
     # A run bag whose controller_state is a Float64: the analysis says so.
     closed_bag(tmp_path / 'wrong', topic='/controller_state', type_name='std_msgs/msg/Float64',
@@ -381,11 +382,10 @@ def test_writer_flush_closes_the_chunk_and_syncs(tmp_path):
     assert write_bag(tmp_path / 'n', n=1, fsync=False).sync_stats == (0, 0.0)
 
 
-def test_recover_when_the_first_chunk_with_every_channel_record_is_lost(tmp_path):
-    """Four channels announced in the first chunk, all with the same message count, and a fifth
-    announced later: the first chunk fails its CRC and the file is cut before its last chunk (no
-    summary). The four are told apart by their first message's type (metadata.yaml lists the
-    topics); the fifth keeps its type from the schema record written again beside its channel."""
+def _bag_without_its_first_chunk(tmp_path, name, announce_channels):
+    """Four channels announced in the first chunk, all with the same message count, and a fifth,
+    /late, announced in the second; then the first chunk fails its CRC and the file is cut before
+    its last chunk (no summary), metadata.yaml beside it. Returns (the broken bag, topic -> type)."""
     from io import BytesIO
 
     from mcap.reader import make_reader
@@ -404,8 +404,9 @@ def test_recover_when_the_first_chunk_with_every_channel_record_is_lost(tmp_path
         '/clock': ('rosgraph_msgs/msg/Clock', lambda i: cdr('rosgraph_msgs/msg/Clock', clock=stamp)),
         '/count': ('std_msgs/msg/String', lambda i: cdr('std_msgs/msg/String', data=f'count {i}')),
     }
-    src = tmp_path / 'src'
-    writer = bag.BagWriter(src, chunk_size=1 << 20, fsync=False)    # only flush() ends a chunk
+    src = tmp_path / f'{name}_src'
+    # chunks end at flush() only
+    writer = bag.BagWriter(src, chunk_size=1 << 20, fsync=False, announce_channels=announce_channels)
     for topic, (type_name, _) in payloads.items():
         writer.add_topic(topic, type_name, bag.qos_profiles_yaml([]))
     k = 0
@@ -426,21 +427,34 @@ def test_recover_when_the_first_chunk_with_every_channel_record_is_lost(tmp_path
     first = chunks[0]
     damaged = bytearray(data[:chunks[-1].chunk_start_offset])           # cut: no summary, no footer
     damaged[first.chunk_start_offset + first.chunk_length - 1] ^= 0x01   # in a message: the CRC fails
-    broken = tmp_path / 'broken'
+    broken = tmp_path / name
     broken.mkdir()
     (broken / writer.path.name).write_bytes(bytes(damaged))
     (broken / 'metadata.yaml').write_bytes((src / 'metadata.yaml').read_bytes())
+    return broken, dict({topic: type_name for topic, (type_name, _) in payloads.items()}, **{'/late': JS})
 
+
+@pytest.mark.parametrize('announce_channels', [True, False])
+def test_recover_when_the_first_chunk_with_every_channel_record_is_lost(tmp_path, announce_channels):
+    """Our writer announces each channel outside the chunks: its messages keep their topic. Without
+    the announcements (other writers), the four are told apart by their first message's type, as
+    metadata.yaml lists the topics; /late keeps its type from the schema record written again
+    beside its channel."""
+    broken, types = _bag_without_its_first_chunk(tmp_path, 'broken', announce_channels)
     result = bag.recover(broken, tmp_path / 'out', ignore_crc=True)
-    expected = {'/js': 20, '/pose': 20, '/clock': 20, '/count': 20, '/late': 20}
+    expected = {topic: 20 for topic in types}
     assert result.counts == expected
     assert open_with_rosbags_and_mcap(tmp_path / 'out') == expected
-    assert bag.bag_topics(tmp_path / 'out') == {topic: type_name for topic, (type_name, _) in payloads.items()} | {
-        '/late': JS}
-    for topic in payloads:
-        assert any(f'the channel record of {topic} is lost' in note for note in result.notes), result.notes
+    assert bag.bag_topics(tmp_path / 'out') == types
+    source = 'its announcement' if announce_channels else 'metadata.yaml'
+    for topic in set(types) - {'/late'}:
+        assert any(f'the channel record of {topic} is lost' in n and f'the type {source} gives' in n
+                   for n in result.notes), result.notes
     assert sequence(bag.read_bag(tmp_path / 'out')['/late']) == list(range(10, 30))
+    # The source's announcements are not copied: the recovered bag has its writer's own, one per channel.
+    announced = [v['topic'] for name, v in bag.iter_metadata(tmp_path / 'out') if name == bag.CHANNEL_METADATA]
+    assert sorted(announced) == sorted(types)
 
-    (broken / 'metadata.yaml').unlink()  # no metadata.yaml: the four are lost, /late is not
+    (broken / 'metadata.yaml').unlink()  # no metadata.yaml: only the announcements can name the four
     result = bag.recover(broken, tmp_path / 'out2', ignore_crc=True)
-    assert result.counts == {'/late': 20}
+    assert result.counts == (expected if announce_channels else {'/late': 20})

@@ -27,7 +27,7 @@ from .errors import (BagError, BagNotFoundError, BagWriteError, CorruptBagError,
                      MessageTypeError, NotMcapError, NotRos2BagError, QosError,
                      TruncatedBagError)
 from .decode import decoder_for
-from .layout import (LIBRARY, METADATA_FILENAME, METADATA_VERSION, PROFILE, ROS_DISTRO,
+from .layout import (CHANNEL_METADATA, LIBRARY, METADATA_FILENAME, METADATA_VERSION, PROFILE, ROS_DISTRO,
                      SCHEMA_ENCODING, SCHEMA_ENCODINGS, SERIALIZATION_FORMAT, STORAGE_IDENTIFIER,
                      BagSource, alternate_topic_name, bag_source, check_mcap_file, mcap_files,
                      resolve_topic)
@@ -58,7 +58,7 @@ __all__ = [
     'message_definition', 'type_description_hash', 'message_class', 'split_type_name',
     # damaged bags
     'check_integrity', 'IntegrityProblem', 'integrity_line', 'ScanProblem',
-    'scan_mcap', 'ScanReport', 'recover', 'Recovery', 'default_output', 'RECOVER_METADATA',
+    'scan_mcap', 'ScanReport', 'recover', 'Recovery', 'default_output', 'RECOVER_METADATA', 'CHANNEL_METADATA',
     # layout
     'METADATA_VERSION', 'METADATA_FILENAME', 'STORAGE_IDENTIFIER', 'SERIALIZATION_FORMAT',
     'SCHEMA_ENCODING', 'SCHEMA_ENCODINGS', 'PROFILE', 'LIBRARY', 'ROS_DISTRO',

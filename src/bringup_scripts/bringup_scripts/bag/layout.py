@@ -21,6 +21,8 @@ SCHEMA_ENCODING = 'ros2msg'
 SCHEMA_ENCODINGS = ('ros2msg', 'ros2idl', 'unknown', '')
 PROFILE = 'ros2'
 LIBRARY = 'bringup_scripts.bag (sm-speed-supervisor)'
+#: Name of the metadata records that announce each channel (id, topic, type, hash, QoS) outside the chunks.
+CHANNEL_METADATA = 'sm_record.channel'
 ROS_DISTRO = 'jazzy'
 MCAP_MAGIC = b'\x89MCAP0\r\n'
 SQLITE_MAGIC = b'SQLite format 3\x00'

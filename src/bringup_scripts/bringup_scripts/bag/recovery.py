@@ -21,7 +21,7 @@ from typing import Dict, List, Optional
 
 from .decode import is_exactly
 from .errors import BagWriteError, CorruptBagError, MessageTypeError, NotRos2BagError, QosError
-from .layout import (MCAP_MAGIC, MCAP_STORAGE, METADATA_FILENAME, PROFILE, ROS_DISTRO,
+from .layout import (CHANNEL_METADATA, MCAP_MAGIC, MCAP_STORAGE, METADATA_FILENAME, PROFILE, ROS_DISTRO,
                      BagSource, bag_source, check_ros2_channel, load_yaml)
 from .qos import parse_qos_profiles, qos_profiles_yaml
 from .reader import TopicInfo, bag_info, read, topic_info
@@ -153,6 +153,7 @@ class _Channels:
         self.messages: Dict[int, int] = {}      # channel id -> messages seen
         self.from_metadata: Dict[int, str] = {}  # channel id -> topic, matched via metadata.yaml
         self.first_data: Dict[int, bytes] = {}  # channel id -> its first message's bytes (to match an orphan's type)
+        self.announced: Dict[int, dict] = {}    # channel id -> its sm_record.channel metadata record
 
 
 def _collect(file: Path, result: FileResult, known: _Channels):
@@ -168,6 +169,11 @@ def _collect(file: Path, result: FileResult, known: _Channels):
             known.schemas.setdefault(record.id, record)
         elif isinstance(record, r.Channel):
             known.channels.setdefault(record.id, record)
+        elif isinstance(record, r.Metadata) and record.name == CHANNEL_METADATA:
+            try:
+                known.announced.setdefault(int(record.metadata['channel_id']), dict(record.metadata))
+            except (KeyError, ValueError):
+                pass    # not one of ours: the other ways of matching remain
         elif isinstance(record, r.Message):
             known.messages[record.channel_id] = known.messages.get(record.channel_id, 0) + 1
             known.first_data.setdefault(record.channel_id, record.data)
@@ -214,7 +220,8 @@ def _add_topics(file: Path, known: _Channels, topics: dict, metadata: Optional[d
 
 def _match_orphans(known: _Channels, topics: dict, metadata: Optional[dict], notes: List[str],
                    file: Path, report: ScanReport) -> None:
-    """Channels with messages but no channel record left (it was in a lost chunk): matched to a topic
+    """Channels with messages but no channel record left (it was in a lost chunk): named by their
+    ``sm_record.channel`` announcement (:mod:`.writer`) if it survived; else matched to a topic
     of metadata.yaml with no channel. A topic is a candidate if it has at least as many messages and
     the orphan's first message is one whole message of its type (:func:`.decode.is_exactly`; a type
     rosbags does not know stays a candidate); an orphan with one candidate left, or with one of the
@@ -234,6 +241,12 @@ def _match_orphans(known: _Channels, topics: dict, metadata: Optional[dict], not
             continue
     free = {name: v for name, v in listed.items() if name not in topics}
     matched = {}
+    for channel in orphans:
+        note = known.announced.get(channel)
+        if note and note.get('topic') and note.get('type') and note['topic'] not in topics:
+            matched[channel] = (note['topic'], (note['type'], note.get('offered_qos_profiles', ''),
+                                                note.get('type_hash', ''), 0))
+            free.pop(note['topic'], None)
     progress = True
     while progress:
         progress = False
@@ -265,9 +278,10 @@ def _match_orphans(known: _Channels, topics: dict, metadata: Optional[dict], not
         topics[name] = TopicInfo(name, type_name, 'cdr', '', '', qos, type_hash, None)
         known.from_metadata[channel] = name
         report.topics.setdefault(channel, name)
+        source = 'its announcement' if channel in known.announced else 'metadata.yaml'
         notes.append(f'{file}: the channel record of {name} is lost; its '
                      f'{known.messages[channel]} message(s) (channel {channel}) are recovered '
-                     'with the type metadata.yaml gives, ' + type_name)
+                     f'with the type {source} gives, ' + type_name)
 
 
 def _write_messages(file: Path, known: _Channels, limit: int, on_message, on_other):
@@ -372,7 +386,7 @@ def recover(source, output=None, force: bool = False, ignore_crc: bool = False) 
 
         def on_other(record):
             if isinstance(record, r.Metadata):
-                if record.name not in ('rosbag2', RECOVER_METADATA) and \
+                if record.name not in ('rosbag2', RECOVER_METADATA, CHANNEL_METADATA) and \
                         record.name not in recovery.metadata_names:
                     writer.add_metadata(record.name, dict(record.metadata))
                     recovery.metadata_names.append(record.name)

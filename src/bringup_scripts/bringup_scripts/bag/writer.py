@@ -10,6 +10,12 @@ Layout written by :class:`BagWriter` (rosbag2 Jazzy, metadata version 9)::
         <bag_dir name>_1.mcap  the next file after a split (``max_bag_size``, :meth:`split`),
         ...                    every schema and channel registered again, as rosbag2 does
 
+Every channel is also announced in a metadata record of its own, ``sm_record.channel`` (channel id,
+topic, type, type hash, offered QoS), written outside the chunks when the channel is registered: a
+file that lost the chunk holding a channel record (its only copy, with no summary after a crash)
+still names the channel's messages (:func:`.recovery.recover`). ``announce_channels=False`` writes
+without them, as other writers do.
+
 Crash safety: messages go into small uncompressed chunks; :meth:`BagWriter.flush` (the recorder
 calls it every ``FLUSH_PERIOD``) ends the chunk in progress, hands it to the OS and asks a
 background thread to fdatasync it, so a SIGKILL loses only what arrived since the last flush and a
@@ -22,7 +28,7 @@ from pathlib import Path
 from typing import Dict, List, Optional, Tuple
 
 from .errors import BagWriteError
-from .layout import (LIBRARY, METADATA_FILENAME, METADATA_VERSION, PROFILE, ROS_DISTRO,
+from .layout import (CHANNEL_METADATA, LIBRARY, METADATA_FILENAME, METADATA_VERSION, PROFILE, ROS_DISTRO,
                      SCHEMA_ENCODING, SERIALIZATION_FORMAT, STORAGE_IDENTIFIER, dump_yaml)
 from .qos import DURATION_INFINITE_NS, parse_qos_profiles
 from .schema import message_definition, type_description_hash
@@ -126,7 +132,7 @@ class BagWriter:
     def __init__(self, bag_dir, *, name: Optional[str] = None,
                  chunk_size: int = DEFAULT_CHUNK_SIZE, custom_data: Optional[dict] = None,
                  ros_distro: str = ROS_DISTRO, library: str = LIBRARY, fsync: bool = True,
-                 max_bag_size: int = 0, max_bag_duration_ns: int = 0):
+                 max_bag_size: int = 0, max_bag_duration_ns: int = 0, announce_channels: bool = True):
         if max_bag_size < 0 or max_bag_duration_ns < 0:
             raise BagWriteError(f'max bag size and duration must not be negative, got '
                                 f'{max_bag_size} B and {max_bag_duration_ns} ns')
@@ -147,6 +153,7 @@ class BagWriter:
         self.max_bag_duration_ns = int(max_bag_duration_ns)
         self._library = library
         self._fsync = fsync
+        self._announce = announce_channels
         self._topics: Dict[str, _Topic] = {}
         self._start_ns: Optional[int] = None
         self._end_ns: Optional[int] = None
@@ -164,7 +171,8 @@ class BagWriter:
         self.path = self.bag_dir / entry.relative_path
         self._stream = open(self.path, 'wb')
         self._files.append(entry)
-        self._schemas: Dict[str, tuple] = {}   # type name -> (schema id, file position when written)
+        self._schemas: Dict[str, tuple] = {}   # type name -> (schema id, chunked bytes when written)
+        self._unchunked = 0                     # bytes of the records written outside chunks (metadata)
         self._synced_size = 0
         self._syncer = _Syncer(self._stream.fileno()) if self._fsync else None
         if self._syncer is not None:
@@ -196,7 +204,7 @@ class BagWriter:
         # that holds the type's schema was written out since (the file grew), the schema is written
         # again (a new id, the same text). Every chunk then describes its own channels, so a bag that
         # lost one chunk still knows the types of the channels announced in the others.
-        position = self._stream.tell()
+        position = self._stream.tell() - self._unchunked    # moves only when a chunk is written
         schema_id, written_at = self._schemas.get(topic.type_name, (None, None))
         if schema_id is None or written_at != position:
             schema_id = self._writer.register_schema(
@@ -206,6 +214,16 @@ class BagWriter:
         topic.channel_id = self._writer.register_channel(
             topic=topic.name, message_encoding=SERIALIZATION_FORMAT, schema_id=schema_id,
             metadata={'offered_qos_profiles': topic.qos_yaml, 'topic_type_hash': topic.type_hash})
+        if self._announce:
+            self._write_metadata(CHANNEL_METADATA, {
+                'channel_id': str(topic.channel_id), 'topic': topic.name, 'type': topic.type_name,
+                'type_hash': topic.type_hash, 'offered_qos_profiles': topic.qos_yaml})
+
+    def _write_metadata(self, name: str, values: Dict[str, str]) -> None:
+        """A metadata record, written at once outside the chunk in progress."""
+        before = self._stream.tell()
+        self._writer.add_metadata(name, values)
+        self._unchunked += self._stream.tell() - before
 
     def split(self) -> None:
         """Close the current file and go on in the next one (``<name>_<n+1>.mcap``)."""
@@ -222,7 +240,7 @@ class BagWriter:
     def add_metadata(self, name: str, values: Dict[str, str]) -> None:
         """An MCAP metadata record (e.g. the run's configuration), written now so a crash keeps it."""
         self._check_open()
-        self._writer.add_metadata(name, dict(values))
+        self._write_metadata(name, dict(values))
         self._stream.flush()
         self._request_sync()
 
