@@ -127,6 +127,8 @@ class BagWriter:
         this many bytes (rosbag2's ``--max-bag-size``); 0: no limit
     :param max_bag_duration_ns: the same once a file's messages span this much log time
         (rosbag2's ``--max-bag-duration``); 0: no limit
+    :param announce_channels: write each channel's ``sm_record.channel`` metadata record (see the
+        module doc); False writes only what rosbag2 writes
     """
 
     def __init__(self, bag_dir, *, name: Optional[str] = None,

@@ -351,21 +351,17 @@ class Recorder(Node):
     def _callback(self, topic):
         clock = self.get_clock()
 
-        def record(data, info):
+        def record(data, source_ns):
             log_time = clock.now().nanoseconds + self.log_offset_ns
             if not self.writer.has_topic(topic):
                 self.add_topic(topic)
-            self.writer.write(topic, data, log_time, info['source_timestamp'])
+            self.writer.write(topic, data, log_time, time.time_ns() if source_ns is None else source_ns)
             self.received += 1
 
-        def record_receive_time(data):
-            log_time = clock.now().nanoseconds + self.log_offset_ns
-            if not self.writer.has_topic(topic):
-                self.add_topic(topic)
-            self.writer.write(topic, data, log_time, time.time_ns())
-            self.received += 1
-
-        return record_receive_time if self.publish_time == 'receive' else record
+        # rclpy passes the MessageInfo to a callback that takes two arguments.
+        if self.publish_time == 'receive':
+            return lambda data: record(data, None)
+        return lambda data, info: record(data, info['source_timestamp'])
 
     def check_offered_qos(self):
         """Warn once per publisher whose offered QoS the recorder's subscription cannot match (graph cache).
