@@ -41,6 +41,20 @@ def float64_message(value, serialized):
     return encode_float64(value) if serialized else Float64(data=float(value))
 
 
+def _raw_subscription(node, msg_type, topic, decode, callback, qos, on_error):
+    """A ``raw=True`` subscription: ``callback(decode(bytes))``; bytes ``decode`` refuses go to ``on_error``."""
+    def on_bytes(data):
+        try:
+            decoded = decode(data)
+        except CdrError as exc:
+            if on_error is None:
+                raise
+            on_error(exc)
+            return
+        callback(decoded)
+    return node.create_subscription(msg_type, topic, on_bytes, qos, raw=True)
+
+
 def joint_state_subscription(node, topic, callback, qos, serialized, on_error=None):
     """Subscribe to a JointState topic; ``callback(JointStateData)``.
 
@@ -48,32 +62,11 @@ def joint_state_subscription(node, topic, callback, qos, serialized, on_error=No
     """
     if not serialized:
         return node.create_subscription(JointState, topic, lambda msg: callback(from_message(msg)), qos)
-    decoder = JointStateDecoder()
-
-    def on_bytes(data):
-        try:
-            decoded = decoder.decode(data)
-        except CdrError as exc:
-            if on_error is None:
-                raise
-            on_error(exc)
-            return
-        callback(decoded)
-    return node.create_subscription(JointState, topic, on_bytes, qos, raw=True)
+    return _raw_subscription(node, JointState, topic, JointStateDecoder().decode, callback, qos, on_error)
 
 
 def float64_subscription(node, topic, callback, qos, serialized, on_error=None):
     """Subscribe to a Float64 topic; ``callback(float)``."""
     if not serialized:
         return node.create_subscription(Float64, topic, lambda msg: callback(msg.data), qos)
-
-    def on_bytes(data):
-        try:
-            value = decode_float64(data)
-        except CdrError as exc:
-            if on_error is None:
-                raise
-            on_error(exc)
-            return
-        callback(value)
-    return node.create_subscription(Float64, topic, on_bytes, qos, raw=True)
+    return _raw_subscription(node, Float64, topic, decode_float64, callback, qos, on_error)
