@@ -8,7 +8,7 @@ float64 values 8-aligned. Encoding is little endian; decoding takes either byte 
 
 The name strings are the costly part of a JointState for rclpy; here they are encoded once per
 stream (:class:`JointStateEncoder`) and decoded once per stream (:class:`JointStateDecoder`) while
-their bytes do not change; the float64 arrays go in and out as one buffer each.
+the message's layout does not change; the float64 arrays go in and out as one buffer each.
 """
 
 import struct
@@ -239,12 +239,11 @@ class _Layout:
 
 
 class JointStateDecoder:
-    """Decode JointState bytes of one stream; while the frame_id and name bytes repeat, their decoded
-    strings are reused."""
+    """Decode JointState bytes of one stream: while a message has the last one's length, frame_id and
+    name bytes and array counts (:class:`_Layout`), its strings are reused and only the stamp and the
+    arrays are read."""
 
     def __init__(self):
-        self._names_key = None   # encapsulation + frame_id/name bytes of the last message
-        self._names = None       # (frame_id, names, end offset)
         self._layout = None      # _Layout of the last message
 
     def decode(self, data):
@@ -262,27 +261,16 @@ class JointStateDecoder:
         reader.need(8, 'header.stamp')
         sec, nanosec = _STAMP[order].unpack_from(data, _HEADER_LEN)
         reader.offset = 8
-        cached = self._names
-        if cached is not None:
-            end = cached[2]
-            if (end <= reader.size and bytes(data[:2]) == self._names_key[:2]
-                    and data[_HEADER_LEN + 8:_HEADER_LEN + end] == self._names_key[2:]):
-                reader.offset = end
-            else:
-                cached = None
-        if cached is None:
-            frame_id = reader.string('header.frame_id')
-            count = reader.uint32('name length')
-            reader.need(4 * count, 'name')  # each string takes at least 4 + 1 bytes: a garbage count fails here
-            names = [reader.string(f'name[{i}]') for i in range(count)]
-            cached = (frame_id, names, reader.offset)
-            self._names = cached
-            self._names_key = bytes(data[:2]) + bytes(data[_HEADER_LEN + 8:_HEADER_LEN + reader.offset])
+        frame_id = reader.string('header.frame_id')
+        count = reader.uint32('name length')
+        reader.need(4 * count, 'name')  # each string takes at least 4 + 1 bytes: a garbage count fails here
+        names = [reader.string(f'name[{i}]') for i in range(count)]
+        names_end = reader.offset
         arrays = [reader.float64s(field) for field in ARRAY_FIELDS]
         if nanosec >= _NS_PER_S:
             raise CdrError(f'JointState: header.stamp.nanosec {nanosec} is not below 1e9')
-        self._layout = _Layout(data, order, cached[0], cached[1], cached[2], arrays)
-        return JointStateData(sec * _NS_PER_S + nanosec, cached[0], list(cached[1]), *(a[0] for a in arrays))
+        self._layout = _Layout(data, order, frame_id, names, names_end, arrays)
+        return JointStateData(sec * _NS_PER_S + nanosec, frame_id, list(names), *(a[0] for a in arrays))
 
 
 def decode_joint_state(data):

@@ -137,7 +137,7 @@ MESSAGE = st.tuples(st.integers(0, 10 ** 12), st.lists(st.sampled_from(['a', 'bb
 @settings(max_examples=100, deadline=None)
 @given(st.lists(MESSAGE, max_size=12))
 def test_a_stream_decoder_equals_the_one_shot_decoder_on_any_sequence(messages):
-    """The decoder's caches (names, layout) never carry over a part of an earlier message."""
+    """The decoder's layout cache never carries over a part of an earlier message."""
     decoder = JointStateDecoder()
     for stamp, names, position, velocity, big in messages:
         data = rosbags_bytes(stamp, names, position, velocity, [], little_endian=not big)
