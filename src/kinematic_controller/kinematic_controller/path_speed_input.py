@@ -13,8 +13,9 @@ never steps. A rise is taken as it comes.
 
 from collections import deque
 
-#: ``max_deceleration: 0`` means: from the speed the ramp starts at, to 0 in this many samples.
-DEFAULT_STOP_SAMPLES = 20
+# The supervisor's graceful stop: the same step, and its default length in samples. ``max_deceleration:
+# 0`` here means from the speed the ramp starts at (the controller does not know lambda_dot_d).
+from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES, stop_step
 #: Sent stamps kept while they wait for their answer.
 HISTORY = 256
 
@@ -91,16 +92,16 @@ class PathSpeedRamp:
         self.ramp_from = None     # the speed the current ramp started at, None outside a ramp
         self.ramps = 0            # samples on which the bound held the speed above its target
 
-    def largest_drop(self):
-        """The largest fall allowed this sample, path units/s."""
+    def deceleration(self):
+        """The deceleration bound this sample, path units/s^2."""
         if self.max_deceleration > 0.0:
-            return self.max_deceleration * self.sample_time
+            return self.max_deceleration
         start = self.value if self.ramp_from is None else self.ramp_from
-        return start / DEFAULT_STOP_SAMPLES
+        return start / (DEFAULT_STOP_SAMPLES * self.sample_time)
 
     def next(self, target):
         """The lambda_dot for this sample: ``target`` (0 for a stale input), or the ramp's next value above it."""
-        floor = max(0.0, self.value - self.largest_drop())
+        floor = stop_step(self.value, self.deceleration(), self.sample_time)
         if target >= floor:
             self.value, self.ramp_from = float(target), None
             return self.value
