@@ -151,10 +151,17 @@ def reference_line(path, points=REFERENCE_LINE_POINTS):
     return np.array([path.f(lam)[:3] for lam in np.linspace(0.0, path.lambda_end, points)])
 
 
-def reference_markers(stamp_ns, line, point):
-    """MarkerArray: the reference path (LINE_STRIP) and the reference point ``f(lambda)`` now (SPHERE_LIST)."""
+def reference_path_marker(line):
+    """The reference path's LINE_STRIP (stamp 0): built once, its stamp set at each publish."""
+    return markers.marker(0, 0, 'reference_path', Marker.LINE_STRIP, line, 0.004, (0.6, 0.6, 0.6, 0.8))
+
+
+def reference_markers(stamp_ns, path_marker, point):
+    """MarkerArray: the reference path (``path_marker``, now stamped ``stamp_ns``) and the reference point
+    ``f(lambda)`` now (SPHERE_LIST)."""
+    ros_io.set_stamp(path_marker.header.stamp, stamp_ns)
     return MarkerArray(markers=[
-        markers.marker(stamp_ns, 0, 'reference_path', Marker.LINE_STRIP, line, 0.004, (0.6, 0.6, 0.6, 0.8)),
+        path_marker,
         markers.marker(stamp_ns, 1, 'reference_point', Marker.SPHERE_LIST, [point], 0.02, (0.9, 0.1, 0.1, 1.0)),
     ])
 
@@ -186,7 +193,9 @@ class KinematicControllerNode(Node):
         self.state_pub = self.create_publisher(JointState, 'controller_state', ros_io.STREAM_QOS)
         self.marker_decimation = p['marker_decimation']
         self.marker_pub = self.create_publisher(MarkerArray, 'reference_markers', ros_io.STREAM_QOS)
-        self.reference_line = reference_line(path)
+        # 400 points: built once (~0.6 ms); rclpy converts the message when publish() is called, so the
+        # marker can be re-stamped for the next one (the start hold keeps sample 0's only until sample 1).
+        self.reference_path_marker = reference_path_marker(reference_line(path))
         serialized = p['serialized_io']
         self.speeds_out = stream_io.JointStateOutput(self.joint_names, serialized)  # q_dot_d and q_dot_ds
         self.state_out = stream_io.JointStateOutput(STATE_NAMES, serialized)
@@ -412,7 +421,7 @@ class KinematicControllerNode(Node):
             self.publish(self.saturated_pub, saturated)
             self.publish(self.desired_pub, desired)
         if self.marker_decimation and (self.samples - 1) % self.marker_decimation == 0:
-            self.publish(self.marker_pub, reference_markers(stamp_ns, self.reference_line, out.p_ref[:3]))
+            self.publish(self.marker_pub, reference_markers(stamp_ns, self.reference_path_marker, out.p_ref[:3]))
         if (self.samples - 1) % self.state_decimation:
             return
         values = np.concatenate([[out.lam, out.lambda_dot, out.f_dir, out.abs_det], out.p_ref, out.error])
