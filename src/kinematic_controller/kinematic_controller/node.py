@@ -27,7 +27,6 @@ import sys
 import numpy as np
 from rclpy.clock import Clock, ClockType
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -35,6 +34,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from puma_description import kinematics
 from sm_ros_common import checks, markers, node_tools
+from sm_speed_supervisor.start_gate import parse_barrier
 from sm_speed_supervisor import ros_io, stream_io, validation
 
 from .control import SATURATION_MODES, AccelerationLimitedSaturation, KinematicController, Saturation
@@ -94,6 +94,7 @@ PARAMETERS = [
                  'is at, frame base_shoulder) every N-th sample; 0: never', int_range=(0, 1000000), read_only=True),
     ros_io.Param('state_decimation', 1, 'realtime: publish controller_state every N-th sample only (lock-step: '
                  'every one)', int_range=(1, 1000000), read_only=True),
+    ros_io.start_barrier_param(),
 ]
 LIVE = ('position_limit', 'path_speed_limit', 'stale_timeout', 'lockstep_stale_timeout')
 TOPICS = [('sub', 'joint_states', 'sensor_msgs/msg/JointState (position)'),
@@ -188,11 +189,11 @@ class KinematicControllerNode(Node):
         self.live = {k: p[k] for k in LIVE}
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
-        self.desired_pub = self.create_publisher(JointState, 'joint_speed_desired', ros_io.STREAM_QOS)
-        self.saturated_pub = self.create_publisher(JointState, 'joint_speed_saturated', ros_io.STREAM_QOS)
-        self.state_pub = self.create_publisher(JointState, 'controller_state', ros_io.STREAM_QOS)
+        self.desired_pub = self.create_publisher(JointState, 'joint_speed_desired', ros_io.writer_qos(self.mode))
+        self.saturated_pub = self.create_publisher(JointState, 'joint_speed_saturated', ros_io.writer_qos(self.mode))
+        self.state_pub = self.create_publisher(JointState, 'controller_state', ros_io.writer_qos(self.mode))
         self.marker_decimation = p['marker_decimation']
-        self.marker_pub = self.create_publisher(MarkerArray, 'reference_markers', ros_io.STREAM_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, 'reference_markers', ros_io.writer_qos(self.mode))
         # 400 points: built once (~0.6 ms); rclpy converts the message when publish() is called, so the
         # marker can be re-stamped for the next one (the start hold keeps sample 0's only until sample 1).
         self.reference_path_marker = reference_path_marker(reference_line(path))
@@ -224,7 +225,7 @@ class KinematicControllerNode(Node):
         supervisor = [('supervisor', self.speed_sub.topic_name)] if self.use_topic else []
         self.start_hold = None if self.mode == 'realtime' else ros_io.start_hold(
             self, [(self.desired_pub, supervisor), (self.saturated_pub, [simulator] + supervisor),
-                   (self.state_pub, [])])
+                   (self.state_pub, [])], barrier=parse_barrier(p['start_barrier']))
         self.schedule = LockstepSchedule(self.use_topic, self.constant_speed)  # lockstep
         self.latest_state = None        # realtime
         self.latest_speed = 0.0         # realtime / sample 0
@@ -432,12 +433,12 @@ class KinematicControllerNode(Node):
         if self.start_hold is None:
             pub.publish(msg)
         else:  # the lock-step stale watch counts from when the sample went out
-            self.start_hold.offer(lambda: (pub.publish(msg), self.progress.touch(self.now_ns())))
+            self.start_hold.offer(lambda: (pub.publish(msg), self.progress.touch(self.now_ns())), pub)
 
     def finish(self):
         self.get_logger().info(f'lambda reached {self.core.lam:.6f} after {self.samples} samples: done')
-        for pub in (self.desired_pub, self.saturated_pub, self.state_pub):
-            pub.wait_for_all_acked(Duration(seconds=2.0))
+        # Every reader (the recorder's included) has the last sample before the node goes.
+        ros_io.flush(self, (self.desired_pub, self.saturated_pub, self.state_pub, self.marker_pub))
         self.done = True
 
     def publish_diagnostics(self):

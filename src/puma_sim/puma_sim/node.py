@@ -35,6 +35,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from sm_ros_common import markers, node_tools
 from sm_speed_supervisor import ros_io, stream_io, validation
+from sm_speed_supervisor.start_gate import parse_barrier
 
 from puma_description import kinematics
 from .plant import KinematicPlant
@@ -53,8 +54,7 @@ PARAMETERS = [
                  'p(0) = [x y z alpha beta gamma] (m, rad, roll-pitch-yaw) in the shoulder-height base frame',
                  read_only=True),
     ros_io.Param('ik_config', 'run', 'IK configuration letters: l/r arm, u/d elbow, n/f wrist', read_only=True),
-    ros_io.Param('start_barrier', [''], "lockstep: 'topic:N' entries; sample 0 is published once every topic "
-                 'has at least N subscribers (so nothing published is missed)', read_only=True),
+    ros_io.start_barrier_param(),
     ros_io.Param('start_settle_time', 0.3, 'lockstep: wait this long (wall clock, s) after the barrier holds, '
                  'for discovery to finish on the other side', float_range=(0.0, 10.0), read_only=True),
     ros_io.Param('command_timeout', 0.01, 'realtime: a command older than this (s) is stale and the joints '
@@ -81,19 +81,6 @@ TOPICS = [('sub', 'joint_speed_command', 'sensor_msgs/msg/JointState (velocity)'
                                    'marker_decimation-th sample)'),
           ('pub', '/clock', 'rosgraph_msgs/msg/Clock (lockstep only)'),
           ('pub', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')]
-
-
-def parse_barrier(entries):
-    """``['topic:N', ...]`` -> ``[(topic, N)]``; raises ValueError on a malformed entry."""
-    out = []
-    for entry in entries:
-        if not entry:
-            continue
-        topic, sep, count = entry.rpartition(':')
-        if not sep or not topic or not count.isdigit():
-            raise ValueError(f"start_barrier entry {entry!r} is not 'topic:N'")
-        out.append((topic, int(count)))
-    return out
 
 
 def rotation_to_quaternion(rot):
@@ -171,11 +158,11 @@ class PumaSimNode(Node):
         self.stale = False
         self.stale_events = 0
 
-        self.state_pub = self.create_publisher(JointState, 'joint_states', ros_io.STREAM_QOS)
+        self.state_pub = self.create_publisher(JointState, 'joint_states', ros_io.writer_qos(self.mode))
         self.state_out = stream_io.JointStateOutput(self.joint_names, p['serialized_io'])
-        self.pose_pub = self.create_publisher(PoseStamped, 'ee_pose', ros_io.STREAM_QOS)
+        self.pose_pub = self.create_publisher(PoseStamped, 'ee_pose', ros_io.writer_qos(self.mode))
         self.marker_decimation = p['marker_decimation']
-        self.marker_pub = self.create_publisher(MarkerArray, 'robot_markers', ros_io.STREAM_QOS)
+        self.marker_pub = self.create_publisher(MarkerArray, 'robot_markers', ros_io.writer_qos(self.mode))
         self.ee_path = []  # end-effector positions at the marker samples, m
         self.command_sub = stream_io.joint_state_subscription(
             self, 'joint_speed_command', self.on_command, ros_io.STREAM_QOS, p['serialized_io'],
@@ -192,7 +179,7 @@ class PumaSimNode(Node):
             # any, has settled already) (docs/startup.md).
             self.start_hold = ros_io.start_hold(self, [
                 (self.state_pub, [('controller', self.command_sub.topic_name)]), (self.clock_pub, []),
-                (self.pose_pub, [])], settle_time=0.0 if self.barrier else self.settle_time)
+                (self.pose_pub, [])], settle_time=0.0 if self.barrier else self.settle_time, barrier=self.barrier)
             self.barrier_since = None
             self.barrier_timer = self.create_timer(0.02, self.check_barrier, clock=self.steady)
             self.create_timer(min(0.1, p['lockstep_stale_timeout'] / 4.0), self.check_lockstep_stale,
@@ -269,7 +256,7 @@ class PumaSimNode(Node):
         if self.start_hold is None:
             pub.publish(msg)
         else:
-            self.start_hold.offer(lambda: pub.publish(msg))
+            self.start_hold.offer(lambda: pub.publish(msg), pub)
 
     def publish_state(self, stamp_ns, pose=True):
         self.publish(self.state_pub, self.state_out.message(stamp_ns, self.plant.q, self.plant.q_dot))
@@ -360,6 +347,8 @@ class PumaSimNode(Node):
     def close(self):
         if self.mode == 'realtime':
             print('REALTIME_STATS ' + json.dumps(self.rt.summary()), flush=True)
+        else:  # what was sent reaches every reader (the recorder's included) first
+            ros_io.flush(self, (self.state_pub, self.clock_pub, self.pose_pub, self.marker_pub))
 
     def publish_diagnostics(self):
         if not self.started:

@@ -44,6 +44,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from . import ros_io, stream_io, validation
+from .start_gate import parse_barrier
 from .liveness import (DEFAULT_STALE_SAMPLES, DEFAULT_STOP_SAMPLES, MIN_STALE_SAMPLES, ConsumerHold, InputWatch,
                        PeriodCheck, resolve_max_deceleration, resolve_stale_timeout, stop_ramp, stop_step)
 from .pairing import (INPUT_BUDGET, INPUTS, MAX_PENDING, Half, InputBudget,  # noqa: F401 (MAX_PENDING: the limit)
@@ -89,6 +90,7 @@ PARAMETERS = [
                  float_range=(0.0, 10.0), read_only=True),
     ros_io.Param('state_decimation', 1, 'realtime: publish supervisor_state every N-th pair only (lock-step: '
                  'every one)', int_range=(1, 1000000), read_only=True),
+    ros_io.start_barrier_param(),
 ]
 TOPICS = [('sub', 'joint_speed_desired', 'sensor_msgs/msg/JointState (velocity = q_dot_d)'),
           ('sub', 'joint_speed_saturated', 'sensor_msgs/msg/JointState (velocity = q_dot_ds)'),
@@ -153,10 +155,10 @@ class SupervisorNode(Node):
         self.pairer = StampPairer(names or None, gap_ns=self.stale_timeout_ns(), stamp_window_ns=self.stamp_window_ns())
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
-        self.speed_pub = self.create_publisher(Float64, 'path_speed', ros_io.STREAM_QOS)
-        self.stamped_pub = self.create_publisher(JointState, 'path_speed_stamped', ros_io.STREAM_QOS)
+        self.speed_pub = self.create_publisher(Float64, 'path_speed', ros_io.writer_qos(self.mode))
+        self.stamped_pub = self.create_publisher(JointState, 'path_speed_stamped', ros_io.writer_qos(self.mode))
         self.answer_stamp_ns = 0    # the stamp of the pair the path speed answers (0 before the first)
-        self.state_pub = self.create_publisher(JointState, 'supervisor_state', ros_io.STREAM_QOS)
+        self.state_pub = self.create_publisher(JointState, 'supervisor_state', ros_io.writer_qos(self.mode))
         self.state_out = stream_io.JointStateOutput([], SERIALIZED_IO)
         self.stamped_out = stream_io.JointStateOutput(STAMPED_NAMES, SERIALIZED_IO)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', ros_io.DIAGNOSTICS_QOS)
@@ -172,7 +174,7 @@ class SupervisorNode(Node):
         # nodes (e.g. sm_replay feeding, another node listening).
         self.start_hold = None if self.mode == 'realtime' else ros_io.start_hold(
             self, [(self.speed_pub, [('controller', self.input_subs[0].topic_name)], CONTROLLER_WAIT_S),
-                   (self.stamped_pub, []), (self.state_pub, [])])
+                   (self.stamped_pub, []), (self.state_pub, [])], barrier=parse_barrier(p['start_barrier']))
         self.state_names = None
         self.pairs = 0
         self.monitor = validation.InputMonitor(self.get_logger().warning)
@@ -328,7 +330,7 @@ class SupervisorNode(Node):
         if self.start_hold is None:
             pub.publish(msg)
         else:
-            self.start_hold.offer(lambda: pub.publish(msg))
+            self.start_hold.offer(lambda: pub.publish(msg), pub)
 
     def publish_path_speed(self, lambda_dot):
         """``path_speed`` (Float64) and ``path_speed_stamped`` (the stamp of the pair it answers).
@@ -476,8 +478,12 @@ class SupervisorNode(Node):
         self.publish_diagnostics()
 
     def close(self):
-        """Shutdown (run_node): real time, the path speed ramps to 0 before the node goes (at most SHUTDOWN_RAMP_S)."""
-        if self.mode != 'realtime' or self.core.lambda_dot == 0.0:
+        """Shutdown (run_node): real time, the path speed ramps to 0 before the node goes (at most SHUTDOWN_RAMP_S);
+        lock-step, what was sent reaches every reader first."""
+        if self.mode == 'lockstep':
+            ros_io.flush(self, (self.speed_pub, self.stamped_pub, self.state_pub))
+            return
+        if self.core.lambda_dot == 0.0:
             return
         ts = self.core.sample_time
         deceleration = max(self.max_deceleration(), self.core.lambda_dot / SHUTDOWN_RAMP_S)

@@ -23,10 +23,15 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from . import params_check
+from .dds_profile import use_fastdds_profile
 
 #: Every per-sample stream: reliable (lock-step loses nothing), volatile, a generous queue.
 STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                         history=HistoryPolicy.KEEP_LAST, depth=100)
+#: A lock-step loop output's writer: the same stream with a history deeper than the acknowledgement window
+#: (start_gate.ACK_WINDOW), so a reader that falls behind holds the loop instead of losing messages.
+LOCKSTEP_WRITER_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+                                 history=HistoryPolicy.KEEP_LAST, depth=1000)
 #: Real-time inputs: only the newest few samples are kept (a reader behind a flood skips, never queues).
 NEWEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                         history=HistoryPolicy.KEEP_LAST, depth=4)
@@ -181,6 +186,7 @@ def run_node(node_factory, args=None, help_text=None, spin=spin):
 
 
 def _run(node_factory, args, spin, files, rules):
+    use_fastdds_profile()  # before rclpy.init: the participant reads it when it is created
     try:
         _init_quietly(args)
     except RuntimeError as exc:  # rcl's RCLError, UnknownROSArgsError: bad ROS arguments
@@ -293,15 +299,29 @@ def help_text(executable, summary, topics, params):
     return '\n'.join(lines)
 
 
-def start_hold(node, outputs, settle_time=None, period=0.02):
-    """Lock-step start handshake (``start_gate.StartHold``) over ``outputs`` = ``[(publisher, roles[, s])]``.
+def writer_qos(mode):
+    """The QoS of a loop output's writer in ``mode``."""
+    return LOCKSTEP_WRITER_QOS if mode == 'lockstep' else STREAM_QOS
+
+
+def start_barrier_param():
+    """The ``start_barrier`` parameter every lock-step node declares (one spec)."""
+    return Param('start_barrier', [''], "lockstep: 'topic:N' entries: the first message on this node's output "
+                 'topic waits until its writer has matched N subscribers (entries for other topics are ignored; '
+                 'the simulator also holds sample 0 until each listed topic has N subscribers in the graph)',
+                 read_only=True)
+
+
+def start_hold(node, outputs, settle_time=None, period=0.02, barrier=()):
+    """Lock-step delivery (``start_gate.StartHold``) over ``outputs`` = ``[(publisher, roles[, s])]``.
 
     ``roles``: ``[(role name, resolved topic that node publishes)]``, waived after ``s`` seconds if given;
-    ``settle_time``: s the gates must stay
-    open before the first messages go (None: ``start_gate.SETTLE_NS``). The gates are judged from the
-    node's graph cache (public rclpy API: matched count, endpoint lists with node names, QoS
-    compatibility) and the writers' acknowledgements (``wait_for_all_acked`` with a zero timeout); a
-    steady-clock timer polls until the hold is open, then is cancelled.
+    ``settle_time``: s the gates must stay open before the first messages go (None:
+    ``start_gate.SETTLE_NS``); ``barrier``: ``[(topic, N)]`` (``start_barrier``): an output named there
+    waits for N readers matched by its writer. The gates are judged from the node's graph cache (public
+    rclpy API: matched count, endpoint lists with node names, QoS compatibility); after the start the
+    outputs are paced by the writers' acknowledgements (``wait_for_all_acked``). A steady-clock timer
+    polls the hold while it keeps messages.
     """
     from rclpy.clock import Clock, ClockType
     from rclpy.qos import QoSCompatibility, qos_check_compatible
@@ -309,10 +329,12 @@ def start_hold(node, outputs, settle_time=None, period=0.02):
 
     publishers = {}
     gates = []
+    expected = {node.resolve_topic_name(topic): count for topic, count in barrier}
     for output in outputs:
         pub, roles, role_timeout = output if len(output) == 3 else (*output, None)
         gate = OutputGate(pub.topic_name, tuple(Role(name, topic) for name, topic in roles),
-                          None if role_timeout is None else seconds_to_ns(role_timeout))
+                          None if role_timeout is None else seconds_to_ns(role_timeout),
+                          expected.get(pub.topic_name, 0))
         publishers[gate.topic] = pub
         gates.append(gate)
 
@@ -334,7 +356,6 @@ def start_hold(node, outputs, settle_time=None, period=0.02):
                         [nodes(node.get_publishers_info_by_topic(r.publishes)) for r in gate.roles])
 
     from rclpy.duration import Duration
-    no_wait = Duration(seconds=0)
     steady = Clock(clock_type=ClockType.STEADY_TIME)
     def no_readers_known(name, namespace):
         try:
@@ -346,9 +367,35 @@ def start_hold(node, outputs, settle_time=None, period=0.02):
         names = [(n, ns) for n, ns in node.get_node_names_and_namespaces() if fully_qualified(ns, n) != me]
         return [fully_qualified(ns, n) for n, ns in names if no_readers_known(n, ns)]
 
-    hold = StartHold(gates, observe, node.get_logger().info, undiscovered=undiscovered,
-                     acked=lambda: all(p.wait_for_all_acked(no_wait) for p in publishers.values()),
-                     now_ns=lambda: steady.now().nanoseconds,
+    def acked(writers, wait_ns):
+        return all(w.wait_for_all_acked(Duration(nanoseconds=wait_ns)) for w in writers if w is not None)
+
+    def wake():
+        if timer.is_canceled():
+            timer.reset()
+
+    hold = StartHold(gates, observe, node.get_logger().info, undiscovered=undiscovered, acked=acked,
+                     now_ns=lambda: steady.now().nanoseconds, wake=wake,
                      settle_ns=SETTLE_NS if settle_time is None else seconds_to_ns(settle_time))
+    # Polls only while something is held (a cancelled timer costs the loop nothing).
     timer = node.create_timer(period, lambda: hold.poll() and timer.cancel(), clock=steady)
     return hold
+
+
+def flush(node, writers, limit_s=3.0):
+    """Wait until every matched reader of ``writers`` acknowledged everything; False (and a warning) if not
+    within ``limit_s``.
+
+    Lock-step shutdown: what a node sent last reaches its readers (the recorder's included) before it
+    goes. Bounded below run_node's shutdown watchdog: a reader that died without leaving the graph
+    never acknowledges.
+    """
+    from rclpy.duration import Duration
+    for _ in range(max(1, int(limit_s * 10))):
+        if all(w.wait_for_all_acked(Duration(seconds=0.1)) for w in writers):
+            return True
+        if not rclpy.ok(context=node.context):
+            break
+    node.get_logger().warning(f'shutdown: a matched reader did not acknowledge the last messages within {limit_s:g} s '
+                              '(it may have missed them)')
+    return False

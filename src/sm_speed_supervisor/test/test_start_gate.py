@@ -77,11 +77,10 @@ def test_hold_keeps_messages_in_order_logs_once_waiting_and_once_going_on():
     assert not hold.poll()  # listed, not matched yet
     assert sent == [] and len(lines) == 1 and 'waits for the controller' in lines[0]
     graph.views['/joint_states'] = GateView(1, ['/kinematic_controller'], [['/kinematic_controller']])
-    assert not hold.poll() and hold.released  # the first messages go; the rest waits for the acknowledgements
+    assert hold.poll() and hold.released  # the first messages go
     assert sent == ['clock 0', 'joint_states 0']
     assert len(lines) == 2 and lines[1].startswith('start: peers matched')
-    assert hold.poll() and hold.open  # acked
-    assert hold.offer(lambda: sent.append('clock 1'))  # open: sent at once
+    assert hold.offer(lambda: sent.append('clock 1'))  # released: sent at once
     graph.views['/joint_states'] = GateView(0, [], [[]])  # the peer left: the hold stays released
     assert hold.poll() and hold.offer(lambda: sent.append('clock 2'))
     assert sent == ['clock 0', 'joint_states 0', 'clock 1', 'clock 2'] and len(lines) == 2
@@ -93,9 +92,9 @@ def test_hold_ready_at_once_sends_without_a_line():
     lines, sent = [], []
     hold = StartHold([GATE], graph.observe, lines.append)
     assert hold.offer(lambda: sent.append(1))
-    assert sent == [1] and lines == [] and hold.released and not hold.open
-    assert hold.offer(lambda: sent.append(2))  # acked at once (the default): open
-    assert sent == [1, 2] and hold.open
+    assert sent == [1] and lines == [] and hold.released and hold.open
+    assert hold.offer(lambda: sent.append(2))
+    assert sent == [1, 2]
 
 
 def test_the_first_messages_wait_until_the_gates_stayed_open_with_the_same_subscribers():
@@ -114,27 +113,67 @@ def test_the_first_messages_wait_until_the_gates_stayed_open_with_the_same_subsc
     assert sent == [0] and hold.released
 
 
-def test_later_messages_wait_for_the_acknowledgements_at_most_the_timeout():
+def test_the_first_message_waits_for_the_barriers_readers_whatever_the_graph_lists():
+    # The recorder's reader is not listed yet (discovery lags) but the barrier says two readers.
+    gate = OutputGate('/joint_states', (CONTROLLER,), expected=2)
     graph = Graph()
     graph.views = {'/joint_states': GateView(1, ['/c'], [['/c']])}
-    acked, now, lines, sent = [False], [0], [], []
-    hold = StartHold([GATE], graph.observe, lines.append, acked=lambda: acked[0], now_ns=lambda: now[0],
-                     ack_timeout_ns=1000)
-    assert hold.offer(lambda: sent.append(0))
-    assert not hold.offer(lambda: sent.append(1)) and not hold.offer(lambda: sent.append(2))
+    lines, sent = [], []
+    hold = StartHold([gate], graph.observe, lines.append)
+    assert not hold.offer(lambda: sent.append(0))
+    assert sent == [] and 'waits for 2 matched subscribers (1/2, start_barrier)' in lines[0]
+    graph.views['/joint_states'] = GateView(2, ['/c'], [['/c']])  # matched by our writer: enough
+    assert hold.poll() and sent == [0]
+
+
+class Acks:
+    """Writers whose readers acknowledge when the test says so; records which outputs were asked."""
+
+    def __init__(self):
+        self.ready, self.asked = False, []
+
+    def __call__(self, keys, wait_ns):
+        self.asked.append(sorted(keys))
+        return self.ready
+
+
+def test_an_output_a_window_ahead_of_its_readers_holds_until_they_acknowledge():
+    graph = Graph()
+    graph.views = {'/joint_states': GateView(1, ['/c'], [['/c']])}
+    acks, now, lines, sent = Acks(), [0], [], []
+    hold = StartHold([GATE], graph.observe, lines.append, acked=acks, now_ns=lambda: now[0], window=3,
+                     report_ns=1000)
+    for k in range(3):
+        assert hold.offer(lambda k=k: sent.append(('a', k)), 'a')
+    assert hold.offer(lambda: sent.append(('b', 0)), 'b')  # another output has its own count
+    assert acks.asked == []  # within the window nothing is asked
+    assert not hold.offer(lambda: sent.append(('a', 3)), 'a')  # the fourth: held
+    assert not hold.offer(lambda: sent.append(('b', 1)), 'b')  # held behind it, in order
+    assert acks.asked and all(keys == ['a', 'b'] for keys in acks.asked)  # every output it sent on
     now[0] = 999
-    assert not hold.poll() and sent == [0]
-    acked[0] = True
-    assert hold.poll() and sent == [0, 1, 2] and lines == []
-    # Never acknowledged: goes on after the timeout, and says so.
-    acked[0], now[0] = False, 0
-    hold = StartHold([GATE], graph.observe, lines.append, acked=lambda: acked[0], now_ns=lambda: now[0],
-                     ack_timeout_ns=1000)
-    sent.clear()
-    hold.offer(lambda: sent.append(0))
-    hold.offer(lambda: sent.append(1))
+    assert not hold.poll() and lines == []
     now[0] = 1000
-    assert hold.poll() and sent == [0, 1] and 'did not acknowledge' in lines[-1]
+    assert not hold.poll() and len(lines) == 1 and 'holding the loop' in lines[0]
+    now[0] = 10 ** 12
+    assert not hold.poll() and len(lines) == 1  # never gives up, says it once
+    acks.ready = True
+    assert hold.poll() and sent[-2:] == [('a', 3), ('b', 1)] and lines[-1] == 'acknowledged: going on'
+    assert hold.ack_holds == 1
+    # The window starts afresh at the acknowledgement (what was held counts in it).
+    acks.ready = False
+    assert hold.offer(lambda: sent.append(('a', 4)), 'a') and hold.offer(lambda: sent.append(('a', 5)), 'a')
+    assert not hold.offer(lambda: sent.append(('a', 6)), 'a')
+
+
+def test_a_prompt_acknowledgement_holds_nothing_and_logs_nothing():
+    graph = Graph()
+    graph.views = {'/joint_states': GateView(1, ['/c'], [['/c']])}
+    acks, lines, sent, woken = Acks(), [], [], []
+    acks.ready = True
+    hold = StartHold([GATE], graph.observe, lines.append, acked=acks, window=2, wake=lambda: woken.append(1))
+    for k in range(10):
+        assert hold.offer(lambda k=k: sent.append(k), 'a')
+    assert sent == list(range(10)) and lines == [] and woken == [] and hold.ack_holds == 4
 
 
 nodes = st.sampled_from(['/puma_sim', '/kinematic_controller', '/sm_speed_supervisor', '/sm_record', '/echo',
@@ -174,7 +213,6 @@ def test_hold_sends_everything_offered_once_and_in_order(steps):
             hold.offer(lambda k=offered: sent.append(k))
             offered += 1
         hold.poll()
-        hold.poll()  # the acknowledgements (immediate here)
         opened = opened or open_now
         assert sent == (list(range(offered)) if opened else [])
     assert len(lines) <= 2

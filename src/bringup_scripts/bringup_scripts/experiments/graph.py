@@ -6,8 +6,9 @@ Processes (each its own PID, on the run's own ROS domain, localhost-only discove
 ``puma_sim`` (its ``joint_speed_command`` remapped to ``joint_speed_saturated``), in case 4
 ``sm_speed_supervisor``, and ``kinematic_controller``. The case's parameters reach them in a
 per-run params file (``runs/<case>/params.yaml``) that the launch file loads last.
-In lock-step the simulator holds sample 0 until every recorded topic has all its subscribers
-(the start barrier), so the bag holds every message published.
+In lock-step every node's writers hold their first message until they have matched all their
+readers, the recorder's included (the start barrier), and then never run more than an
+acknowledgement window ahead of the slowest reader, so the bag holds every message published.
 
 Real time (``mode='realtime'``): the simulator ticks on its own deadlines, the controller and
 supervisor answer each message at once (``RealtimeOptions.trigger``); the per-sample topics the loop
@@ -117,7 +118,11 @@ def params_yaml(params):
 
 
 def start_barrier(config):
-    """``topic:N`` entries: the subscribers each topic must have before sample 0."""
+    """``topic:N`` entries: the subscribers each topic has in the graph (its peers and the recorder).
+
+    Every node's writer waits for its N before its first message (a matched reliable writer delivers
+    everything after), and the simulator holds sample 0 until every topic has them.
+    """
     sup = 1 if config.supervised else 0
     counts = {'joint_states': 2, 'joint_speed_saturated': 2 + sup, 'joint_speed_desired': 1 + sup,
               'controller_state': 1, 'ee_pose': 1, 'robot_markers': 1, 'reference_markers': 1,
@@ -148,8 +153,9 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None, re
     realtime = realtime or RealtimeOptions()
     record_bag = mode == 'lockstep' or realtime.record
     params = node_parameters(config, q0, mode, realtime, serialized_io)
-    if mode == 'lockstep':
-        params['puma_sim']['start_barrier'] = start_barrier(config)
+    if mode == 'lockstep':  # each node's writers wait for their readers, the recorder's included
+        for node_params in params.values():
+            node_params['start_barrier'] = start_barrier(config)
     params_file = os.path.join(run_dir, 'params.yaml')
     with open(params_file, 'w') as f:
         f.write(params_yaml(params))

@@ -18,42 +18,28 @@ import threading
 import time
 
 
+from sm_speed_supervisor.dds_profile import fastdds_profile_path, use_fastdds_profile  # noqa: F401 (the path: docs)
+
+
 class LaunchError(RuntimeError):
     """A process of the graph failed; the message carries its name, exit code and stderr tail."""
 
 
 #: Environment variable Fast DDS (Jazzy: 2.14) reads its default XML profiles from.
 FASTDDS_PROFILES_VARIABLE = 'FASTRTPS_DEFAULT_PROFILES_FILE'
-#: This package's profile (config/fastdds_profile.xml): reliable writers' heartbeat every 50 ms.
-FASTDDS_PROFILE = 'fastdds_profile.xml'
-
-
-def fastdds_profile_path():
-    """The installed ``share/bringup_scripts/config/fastdds_profile.xml``, else the source tree's one."""
-    from .yaml_launch import _ament_share
-    try:
-        path = os.path.join(_ament_share('bringup_scripts'), 'config', FASTDDS_PROFILE)
-    except LookupError:
-        path = ''
-    if not os.path.isfile(path):
-        path = os.path.join(os.path.dirname(__file__), '..', '..', 'config', FASTDDS_PROFILE)
-    return os.path.abspath(path)
 
 
 def graph_environment(domain_id, base=None):
     """Environment for the graph's processes: localhost-only discovery on the run's own domain, and
     (unless the caller has profiles of its own) Fast DDS's writer heartbeat at 50 ms
-    (config/fastdds_profile.xml: without it a first sample lost to a one-sided match stalls lock-step 3 s)."""
+    (``sm_speed_supervisor.dds_profile``: lock-step repairs and acknowledgements are
+    prompt), for every process, not only our nodes (the recorder, a player)."""
     env = dict(os.environ if base is None else base)
     env['ROS_DOMAIN_ID'] = str(domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env.pop('ROS_LOCALHOST_ONLY', None)  # deprecated in Jazzy, conflicts with the range
     env.setdefault('PYTHONUNBUFFERED', '1')
-    if not env.get(FASTDDS_PROFILES_VARIABLE) and not env.get('FASTDDS_DEFAULT_PROFILES_FILE'):
-        profile = fastdds_profile_path()
-        if os.path.isfile(profile):
-            env[FASTDDS_PROFILES_VARIABLE] = profile
-    return env
+    return use_fastdds_profile(env)
 
 
 SHM_DIR = '/dev/shm'
