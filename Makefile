@@ -1,5 +1,5 @@
 # The two commands of the README. Each bootstraps .venv on first use.
-.PHONY: demo test bench clean
+.PHONY: demo test test-load bench clean
 OUT ?= out/paper
 
 demo:
@@ -7,6 +7,10 @@ demo:
 
 test:
 	./tools/run python -m pytest -q
+
+# Not part of make test: lock-step determinism under a CPU quota and with processes stopped (docs/testing.md).
+test-load:
+	./tools/run python -m pytest -q -m load test/test_load.py
 
 # toppra (requirements/bench.txt) is optional: only bench_optimal's cross-check column needs it.
 bench:

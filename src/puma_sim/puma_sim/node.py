@@ -173,7 +173,7 @@ class PumaSimNode(Node):
         self.create_timer(p['diagnostics_period'], self.publish_diagnostics, clock=self.steady)
         self.start_hold = None
         if self.mode == 'lockstep':
-            self.clock_pub = self.create_publisher(ClockMsg, '/clock', node_tools.CLOCK_QOS)
+            self.clock_pub = self.create_publisher(ClockMsg, '/clock', ros_io.LOCKSTEP_WRITER_QOS)
             # Sample 0 waits until the controller (the node that publishes our command topic) subscribes to
             # joint_states and every listed subscriber is matched, then start_settle_time (the barrier, if
             # any, has settled already) (docs/startup.md).

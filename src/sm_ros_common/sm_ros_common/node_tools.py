@@ -1,13 +1,7 @@
-"""Helpers only the simulator and the controller nodes use: /clock QoS, live timeouts, own schedules."""
+"""Helpers only the simulator and the controller nodes use: live timeouts, own schedules."""
 
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sm_speed_supervisor import ros_io
 from sm_speed_supervisor.validation import check_positive
-
-#: /clock as rclpy's time source subscribes to it.
-CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
-                       history=HistoryPolicy.KEEP_LAST, depth=100)
-
 
 def set_positive_live(node, params, names):
     """``on_set_parameters`` for nodes whose live parameters ``names`` must all be finite and > 0.
