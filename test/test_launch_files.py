@@ -99,7 +99,7 @@ def test_paper_launch_runs_regular_case4_equal_to_the_batch_engine(tmp_path):
     assert '[kinematic_controller]' in proc.stdout and 'lambda reached' in proc.stdout  # output: screen
     for name in ('sm_record', 'puma_sim', 'sm_speed_supervisor', 'kinematic_controller'):
         assert (tmp_path / 'logs' / f'{name}.log').is_file()
-    trace = trace_from_bag(str(bag), strict=True)
+    trace = trace_from_bag(str(bag))
     batch = run_batch(config)
     assert trace.finished and len(trace) == len(batch) > 5000
     for name in FIELDS:

@@ -17,6 +17,7 @@ Modules (everything public is also importable from here, see ``__all__``):
 - :mod:`.scan`: :func:`scan_mcap`, a record-by-record read of damaged files;
   :func:`check_integrity`, the whole-bag check the tools run first.
 - :mod:`.recovery`: :func:`recover`, what ``sm_bag_recover`` does.
+- :mod:`.progress`: :class:`BagProgress`, the latest stamp of a topic in a bag being written.
 - :mod:`.layout`: constants of the on-disk layout, the files of a bag.
 
 A file left by a crash reads with ``read(..., allow_truncated=True)``; :func:`recover` rewrites
@@ -35,6 +36,7 @@ from .qos import (DURATION_INFINITE_NS, PlaybackQos, parse_qos_profiles, playbac
                   policy_name, policy_value, qos_dict, qos_profiles_yaml)
 from .reader import (BagInfo, BagMessage, TopicInfo, bag_info, bag_topics, iter_bag,
                      iter_metadata, read, read_bag)
+from .progress import BagProgress, header_stamp_ns
 from .recovery import RECOVER_METADATA, Recovery, default_output, recover
 from .scan import (IntegrityProblem, ScanProblem, ScanReport, check_integrity, integrity_line,
                    scan_mcap)
@@ -50,7 +52,7 @@ __all__ = [
     'iter_bag', 'iter_metadata', 'mcap_files', 'check_mcap_file', 'bag_source', 'BagSource',
     'resolve_topic', 'alternate_topic_name', 'decoder_for',
     # writing
-    'BagWriter', 'DEFAULT_CHUNK_SIZE',
+    'BagWriter', 'DEFAULT_CHUNK_SIZE', 'BagProgress', 'header_stamp_ns',
     # QoS
     'qos_dict', 'qos_profiles_yaml', 'parse_qos_profiles', 'policy_name', 'policy_value',
     'playback_qos', 'PlaybackQos', 'DURATION_INFINITE_NS',

@@ -35,7 +35,7 @@ from .bag_analysis import RUN_METADATA, trace_from_bag
 from ..launcher import yaml_launch
 from ..launcher.domains import domain_for_run, release
 from ..launcher.process import LaunchError, ProcessGroup, graph_environment
-from ..launcher.runner import start_all, supervise
+from ..launcher.runner import DEFAULT_STALL_TIMEOUT, StallWatchdog, start_all, supervise
 from ..launcher.yaml_launch import find_launch_file
 
 #: Recorded topics and their types.
@@ -127,9 +127,29 @@ def start_barrier(config):
     return [f'{topic}:{n}' for topic, n in counts.items()]
 
 
-def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None, realtime=None, serialized_io=True,
-              publish_time='receive'):
+def progress_watchdog(bag_dir, stall_timeout):
+    """A watchdog on the newest controller sample in the bag the recorder is writing.
+
+    Progress is the run's own output as the recorder wrote it: the controller's samples
+    (``/controller_state`` header stamps), read from the chunks the recorder flushes every 0.5 s.
+    It needs no DDS participant and costs the loop nothing (another process reads the file). CPU
+    time of the nodes would not do: an idle node still spends some (timers, discovery), a starved
+    one little, and a busy but stuck one a lot. A stalled recorder looks like a stalled run here,
+    which in lock-step it is (the bag must hold every sample).
+    """
+    from ..bag import BagProgress
+    return StallWatchdog(BagProgress(bag_dir, '/controller_state').poll, stall_timeout,
+                         f"the controller's samples (/controller_state in {bag_dir})",
+                         describe=lambda ns: f'the sample stamped {ns / 1e9:.3f} s')
+
+
+def run_graph(config, out_dir, mode='lockstep', stall_timeout=DEFAULT_STALL_TIMEOUT, domain_id=None, realtime=None,
+              serialized_io=True, publish_time='receive'):
     """Run ``config`` through the graph; returns ``(trace, {'bag': path, 'domain_id': id})``.
+
+    ``stall_timeout``: s; the run is aborted (LaunchError) once the bag has had no new controller
+    sample for this long (:func:`progress_watchdog`), however long the whole run takes. Without a
+    recorder (real time, ``record=False``) nothing watches progress.
 
     ``serialized_io``: see :func:`node_parameters`. ``publish_time``: the recorder's (``sm_record
     --publish-time``): 'receive' costs half the CPU per message, 'source' keeps the senders' timestamps
@@ -159,15 +179,14 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None, re
     if domain_id is None:
         domain_id, claimed = domain_for_run()
     group = ProcessGroup(os.path.join(run_dir, 'logs'), graph_environment(domain_id))
-    expected = config.max_time / config.sample_time
-    timeout = timeout or 60.0 + expected / 200.0  # generous: well below 1 ms per sample is normal
+    watchdog = progress_watchdog(bag_dir, stall_timeout) if record_bag else None
     try:
         start_all(group, processes)
         if mode == 'realtime':
             set_priorities(group, realtime)
         # The controller (on_exit: shutdown) flushed its publishers before exiting; the others are
         # then stopped in reverse start order, the recorder last.
-        supervise(group, processes, timeout=timeout, early_exit_fails=True)
+        supervise(group, processes, early_exit_fails=True, watchdog=watchdog)
     except LaunchError as exc:
         raise LaunchError(f'run {config.name} aborted: {exc}') from None
     finally:
@@ -185,8 +204,8 @@ def run_graph(config, out_dir, mode='lockstep', timeout=None, domain_id=None, re
         return None, extra
     if group.procs['sm_record'].returncode != 0:
         raise group.failure('sm_record', 'did not close the bag cleanly')
-    trace = trace_from_bag(bag_dir, strict=mode == 'lockstep')
-    extra.update(bag=bag_dir, incomplete_samples=trace.skipped_samples)
+    trace = trace_from_bag(bag_dir, lockstep=mode == 'lockstep')
+    extra.update(bag=bag_dir)
     if mode == 'realtime' and realtime.state_decimation == 1:
         extra['period_stats_s'] = period_stats(trace['t'])
     return trace, extra

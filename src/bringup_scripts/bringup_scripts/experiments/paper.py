@@ -16,8 +16,10 @@ import numpy as np
 from sm_speed_supervisor.supervisor import SWITCHING_LAWS
 
 from . import report
+from .bag_analysis import EXIT_INCOMPLETE, describe_incomplete
 from .scenarios import CASES, SCENARIOS, select
 from .trace import summarize
+from ..launcher.runner import DEFAULT_STALL_TIMEOUT
 
 
 def stop_intervals(trace, threshold=1e-3):
@@ -73,6 +75,9 @@ def write_report(results, traces, out_dir, plots=True, configs=None):
     with open(os.path.join(out_dir, 'results.json'), 'w') as f:
         json.dump(results, f, indent=2)
     print(report.format_runs(results))
+    partial = [f'{r["scenario"]}-{r["case"]}' for r in results if r.get('incomplete_samples', {}).get('count')]
+    if partial:
+        print(f'(incomplete samples in {", ".join(partial)}: its figures are over the measured samples only)')
     table = report.format_table1(results)
     if table:
         print()
@@ -98,13 +103,13 @@ def describe_realtime(stats, sample_time):
             f'{stats["skipped_samples"]}')
 
 
-def run_case(config, engine, out_dir, mode='lockstep', realtime=None):
+def run_case(config, engine, out_dir, mode='lockstep', realtime=None, stall_timeout=DEFAULT_STALL_TIMEOUT):
     """One case with the chosen engine: ``(trace, extra)``."""
     if engine == 'batch':
         from .batch import run_batch
         return run_batch(config), {}
     from .graph import run_graph  # ROS only needed for this engine
-    return run_graph(config, out_dir, mode=mode, realtime=realtime)
+    return run_graph(config, out_dir, mode=mode, realtime=realtime, stall_timeout=stall_timeout)
 
 
 #: The file naming the selection whose outputs a folder holds (written before the first case runs).
@@ -235,6 +240,13 @@ def parse_args(argv):
     parser.add_argument('--sigma-boundary', type=float, metavar='D',
                         help="--switching smooth: the boundary layer's width, rad/s (default 0.01; the width rule "
                         'D = 3 a_f Ts q_dot_max of docs/smooth_switching.md)')
+    parser.add_argument('--allow-incomplete', action='store_true',
+                        help='graph engine: go on with a run whose bag misses samples (NaN there in the .npz, '
+                        'counted in results.json as incomplete_samples); without it such a run stops sm_paper '
+                        f'with exit status {EXIT_INCOMPLETE}')
+    parser.add_argument('--stall-timeout', type=float, default=DEFAULT_STALL_TIMEOUT, metavar='S',
+                        help='graph engine: abort a run whose controller has recorded no new sample for S '
+                        'seconds (default %(default)g); there is no limit on the whole run\'s time')
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
     return parser.parse_args(argv)
 
@@ -269,6 +281,10 @@ def main(argv=None):
     if args.decimation < 1 or (args.fifo is not None and not 1 <= args.fifo <= 99):
         print('sm_paper: error: --decimation must be >= 1 and --fifo in 1..99', file=sys.stderr)
         return 2
+    if not (math.isfinite(args.stall_timeout) and args.stall_timeout > 0.0):
+        print(f'sm_paper: error: --stall-timeout must be a finite number > 0 s, got {args.stall_timeout}',
+              file=sys.stderr)
+        return 2
     if args.qddot_max is not None and not (math.isfinite(args.qddot_max) and args.qddot_max > 0.0):
         print(f'sm_paper: error: --qddot-max must be a finite number > 0 rad/s^2, got {args.qddot_max}',
               file=sys.stderr)
@@ -293,11 +309,19 @@ def main(argv=None):
     for config in configs:
         start = time.perf_counter()
         try:
-            trace, extra = run_case(config, args.engine, args.out, args.mode, realtime)
+            trace, extra = run_case(config, args.engine, args.out, args.mode, realtime, args.stall_timeout)
         except Exception as exc:  # report which case failed, then stop with a non-zero exit
             print(f'sm_paper: {config.name} failed: {exc}', file=sys.stderr)
             return 1
         wall = time.perf_counter() - start
+        incomplete = describe_incomplete(trace)
+        if incomplete and not args.allow_incomplete:
+            print(f'sm_paper: error: {config.name}: {incomplete}: not in its bag {extra.get("bag")}; '
+                  '--allow-incomplete goes on with NaN there (or sm_analyze --allow-incomplete BAG)', file=sys.stderr)
+            return EXIT_INCOMPLETE
+        if incomplete:
+            print(f'sm_paper: warning: {config.name}: {incomplete}: NaN in the .npz, counted in results.json',
+                  file=sys.stderr)
         summary = summarize(trace, config)
         summary.update(engine=args.engine, wall_time_s=wall, **extra)
         results.append(summary)

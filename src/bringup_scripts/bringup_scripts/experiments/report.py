@@ -26,8 +26,8 @@ def table1_rows(results):
     by_case = {r['case']: r for r in results if r['scenario'] == 'regular'}
     for key, paper_values in TABLE1.items():
         for case, paper in enumerate(paper_values, start=1):
-            if case in by_case:
-                ours = by_case[case]['rms'][key]
+            ours = by_case[case]['rms'][key] if case in by_case else None
+            if ours is not None:  # None: nothing measured
                 rows.append((key, case, ours, paper, (ours - paper) / paper))
     return rows
 
@@ -53,14 +53,15 @@ def format_runs(results):
     """One line per run: timing and the overall error figures."""
     lines = [f'{"run":<16}{"completion (s)":>15}{"t_move (s)":>12}{"RMS ||e||":>11}{"final ||e||":>12}'
              f'{"max|qdot_ds|":>13}{"samples":>9}']
+    def number(value, width, absent='n/a'):  # None: not measured (an incomplete sample)
+        return f'{absent if value is None else f"{value:.4f}":>{width}}'
+
     for r in results:
-        done = r['completion_time_s']
-        move = r['t_move_s']
+        peaks = [v for v in r['max_abs_qdot_ds'] if v is not None]
         lines.append(f'{r["scenario"] + "-" + str(r["case"]):<16}'
-                     f'{"not reached" if done is None else f"{done:.4f}":>15}'
-                     f'{"never" if move is None else f"{move:.4f}":>12}'
-                     f'{r["rms"]["norm"]:>11.4f}{r["final_error_norm"]:>12.4f}'
-                     f'{max(r["max_abs_qdot_ds"]):>13.4f}{r["samples"]:>9}')
+                     f'{number(r["completion_time_s"], 15, "not reached")}{number(r["t_move_s"], 12, "never")}'
+                     f'{number(r["rms"]["norm"], 11)}{number(r["final_error_norm"], 12)}'
+                     f'{number(max(peaks) if peaks else None, 13)}{r["samples"]:>9}')
     return '\n'.join(lines)
 
 
@@ -184,7 +185,12 @@ def plot_supervisor(scenario, trace, config, out_dir):
     axes[0, 0].legend(fontsize=7, loc='best')
     u = trace['u']
     window = min(U_WINDOW, u.size)
-    duty = np.convolve(u, np.ones(window) / window, mode='same')
+    # Over the measured samples of each window (NaN: not in the bag; none measured: a gap).
+    measured = ~np.isnan(u)
+    ones = np.convolve(np.where(measured, u, 0.0), np.ones(window), mode='same')
+    counts = np.convolve(measured.astype(float), np.ones(window), mode='same')
+    with np.errstate(invalid='ignore', divide='ignore'):
+        duty = np.where(counts > 0, ones / counts, np.nan)
     axes[1, 0].plot(t, duty, color=COLORS[4], linewidth=1.0, label=f'share of u = 1 over {window} samples')
     axes[1, 0].set_ylabel('u (1)')
     axes[1, 0].set_ylim(-0.05, 1.05)

@@ -4,6 +4,7 @@ Both engines produce a :class:`Trace`: the batch engine directly, the graph engi
 MCAP bag back (``bag_analysis``). :func:`summarize` is the one place results are computed.
 """
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,7 +24,8 @@ class Trace:
     columns: dict = field(default_factory=dict)
     end_time: float = float('nan')
     finished: bool = False
-    skipped_samples: int = 0  #: incomplete samples a real-time bag's analysis left out
+    #: samples with a value not in the bag (NaN there): ``{'count': N, 'topics': {topic: [[k0, k1], ...]}}``
+    incomplete: dict = field(default_factory=lambda: {'count': 0, 'topics': {}})
     partial: bool = False     #: from a bag recovered from a damaged one (sm_bag_recover): the run may be cut short
     dropped_last: int = 0     #: incomplete samples at the end of such a bag, left out
 
@@ -73,7 +75,20 @@ class Trace:
 
 
 def rms(values, axis=0):
-    return np.sqrt(np.mean(np.square(values), axis=axis))
+    """Root mean square over the measured (non-NaN) values."""
+    return np.sqrt(np.nanmean(np.square(values), axis=axis))
+
+
+def _measured(value):
+    """A float for results.json, None where nothing was measured (NaN)."""
+    value = float(value)
+    return None if np.isnan(value) else value
+
+
+def _nanmax_abs(values):
+    with np.errstate(invalid='ignore'):
+        finite = np.where(np.isnan(values), -np.inf, np.abs(values))
+    return [_measured(v) if np.isfinite(v) else None for v in np.max(finite, axis=0)]
 
 
 def moving_time(trace):
@@ -85,11 +100,18 @@ def moving_time(trace):
 
 
 def summarize(trace, config):
-    """The results.json object of one run (schema in docs/paper.md)."""
+    """The results.json object of one run (schema in docs/paper.md).
+
+    A trace with unmeasured (NaN) values: the statistics are over the measured rows (a difference
+    over the rows measured on both sides); a figure with nothing measured is None.
+    """
     lambda_dot = trace['lambda_dot']
     moving = np.flatnonzero(lambda_dot > 0.0)
     error = trace['error']
-    rms_e = rms(error)
+    with np.errstate(invalid='ignore'), warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)  # a column with nothing measured: NaN, then None
+        rms_e = rms(error)
+        rms_norm = rms(np.linalg.norm(error, axis=1))
     t_move = float(trace['t'][moving[0]]) if moving.size else None
     # The robot is at rest before sample 0, so the first command is an acceleration from 0 too.
     q_dot_ds = np.vstack([np.zeros((1, trace['q_dot_ds'].shape[1])), trace['q_dot_ds']])
@@ -101,13 +123,14 @@ def summarize(trace, config):
         'completion_time_s': trace.end_time if trace.finished else None,
         't_move_s': t_move,
         'moving_time_s': moving_time(trace),
-        'rms': {**{f'e{i + 1}': float(rms_e[i]) for i in range(6)},
-                'norm': float(rms(np.linalg.norm(error, axis=1)))},
-        'max_abs_qdot_ds': np.max(np.abs(trace['q_dot_ds']), axis=0).tolist(),
-        'max_abs_qddot_ds': np.max(np.abs(q_ddot_ds), axis=0).tolist(),
-        'lambda_dot_total_variation': float(np.sum(np.abs(np.diff(lambda_dot)))),
-        'final_error_norm': float(np.linalg.norm(error[-1])),
+        'rms': {**{f'e{i + 1}': _measured(rms_e[i]) for i in range(6)},
+                'norm': _measured(rms_norm)},
+        'max_abs_qdot_ds': _nanmax_abs(trace['q_dot_ds']),
+        'max_abs_qddot_ds': _nanmax_abs(q_ddot_ds),
+        'lambda_dot_total_variation': float(np.nansum(np.abs(np.diff(lambda_dot)))),
+        'final_error_norm': _measured(np.linalg.norm(error[-1])),
         'samples': len(trace),
         'sample_time_s': config.sample_time,
         'partial': bool(trace.partial),
+        'incomplete_samples': trace.incomplete,
     }

@@ -5,7 +5,8 @@ launch ends when a process marked ``on_exit: shutdown`` exits 0 (the others are 
 reverse start order: SIGINT, then SIGKILL after a timeout), when every process has exited 0, or
 when the caller asks to stop. A process that exits non-zero or is killed ends it with a
 :class:`LaunchError` naming the process, how it ended and the tail of its log, and how every
-other one was stopped.
+other one was stopped. There is no limit on the total time: a :class:`StallWatchdog` ends a launch
+that has not advanced for a given time, by a measure of progress the caller chooses.
 """
 
 import time
@@ -33,24 +34,74 @@ def start_all(group, processes, echo=None, own_process_group=False):
                     own_process_group=own_process_group)
 
 
-def supervise(group, processes, timeout=None, early_exit_fails=False, stop_requested=None,
-              stop_timeout=5.0, abort_stop_timeout=3.0, report=None, poll=0.05):
+#: s without progress before a watched launch is aborted, unless the caller says otherwise.
+DEFAULT_STALL_TIMEOUT = 60.0
+
+
+class StallWatchdog:
+    """Ends a launch that has not advanced for ``stall_timeout`` s; the whole run may take any time.
+
+    :param progress: called at most every ``interval`` s; returns where the run is now (any value
+        that changes as it advances; None before its first step)
+    :param what: what ``progress`` follows, for the message, e.g. 'the controller's samples in bag X'
+    :param describe: turns a ``progress`` value into text for the message
+    """
+
+    def __init__(self, progress, stall_timeout, what, describe=str, interval=0.5):
+        if not stall_timeout > 0:
+            raise ValueError(f'stall timeout must be > 0 s, got {stall_timeout}')
+        self.progress, self.stall_timeout, self.what = progress, float(stall_timeout), what
+        self.describe, self.interval = describe, interval
+        self.position, self.since, self.next_check = None, None, None
+
+    def stalled(self, now):
+        """None while the run advances; the reason once it has not for ``stall_timeout`` s."""
+        if self.since is None:
+            self.since = self.next_check = now
+        if now < self.next_check:
+            return None
+        self.next_check = now + self.interval
+        position = self.progress()
+        if position != self.position:
+            self.position, self.since = position, now
+            return None
+        if now - self.since <= self.stall_timeout:
+            return None
+        last = 'nothing yet' if position is None else f'last at {self.describe(position)}'
+        return f'{self.what} did not advance for {self.stall_timeout:g} s ({last})'
+
+
+def stopped_processes(group):
+    """Names of the group's processes the kernel has stopped (SIGSTOP, a debugger): state T or t."""
+    names = []
+    for name, proc in group.procs.items():
+        try:
+            with open(f'/proc/{proc.pid}/stat') as f:
+                state = f.read().rsplit(')', 1)[1].split()[0]
+        except (OSError, IndexError):
+            continue
+        if state in ('T', 't') and proc.poll() is None:
+            names.append(name)
+    return names
+
+
+def supervise(group, processes, early_exit_fails=False, stop_requested=None,
+              stop_timeout=5.0, abort_stop_timeout=3.0, report=None, poll=0.05, watchdog=None):
     """Watch the started ``processes`` until the launch ends; returns a :class:`LaunchEnd`.
 
-    :param timeout: s; the shutdown processes must have exited by then (LaunchError otherwise)
     :param early_exit_fails: any exit, also with code 0, before a shutdown process ends the launch
         is a failure (the graph: every node is needed until the controller finishes)
     :param stop_requested: called while waiting; True stops everything (e.g. after Ctrl-C)
     :param stop_timeout: SIGKILL this long after SIGINT when the launch ends normally, s
     :param abort_stop_timeout: the same after a failure, s
     :param report: called with one line for each process that exits 0 without ending the launch
-    :raises LaunchError: a process failed, or the timeout passed
+    :param watchdog: a :class:`StallWatchdog`: the launch fails once it reports a stall (None: no limit)
+    :raises LaunchError: a process failed, or the watchdog saw no progress
     """
     order = [p.name for p in processes][::-1]     # stop: last started first
     shutdown = [p.name for p in processes if p.shutdown_on_exit]
     watched = shutdown + [p.name for p in processes if p.name not in shutdown]
     waiting_for = f'exited while waiting for {", ".join(shutdown)}' if shutdown else 'exited'
-    deadline = None if timeout is None else time.monotonic() + timeout
     ended = set()
 
     def abort(exc):
@@ -81,8 +132,12 @@ def supervise(group, processes, timeout=None, early_exit_fails=False, stop_reque
                 report(f'{name} (pid {proc.pid}) exited, {describe_exit(proc.returncode)}')
         if len(ended) == len(order):
             return LaunchEnd('all exited')
-        if deadline is not None and time.monotonic() > deadline:
-            names = ', '.join(shutdown) or 'the launch'
+        stall = watchdog.stalled(time.monotonic()) if watchdog is not None else None
+        if stall:
+            held = stopped_processes(group)
+            if held:
+                stall += f'; stopped by a signal (SIGSTOP, a debugger): {", ".join(held)}'
             tail = group.log_tail(shutdown[0]) if shutdown else ''
-            raise abort(LaunchError(f'{names} did not finish within {timeout:.0f} s; its output ends with:\n{tail}'))
+            raise abort(LaunchError(f'{stall}; {shutdown[0] if shutdown else "the launch"}\'s output ends with:\n'
+                                    f'{tail}'))
         time.sleep(poll)

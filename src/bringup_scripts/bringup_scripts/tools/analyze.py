@@ -1,11 +1,17 @@
-"""``sm_analyze BAG...``: results.json, the Table 1 comparison and the figures from MCAP bags alone."""
+"""``sm_analyze BAG...``: results.json, the Table 1 comparison, the figures and each run's .npz from MCAP bags alone.
+
+A sample with a value not in the bag (a lost message) is never filled in: sm_analyze names the
+topics and samples and exits 3, or with --allow-incomplete analyses the run with NaN there
+(counted in results.json's incomplete_samples, one warning line). Exit status: 0 done, 1 an
+unreadable or damaged bag, 2 bad usage, 3 incomplete samples.
+"""
 
 import argparse
 import os
 import sys
 
 from ..bag import BagError
-from ..experiments.bag_analysis import run_config, trace_from_bag
+from ..experiments.bag_analysis import EXIT_INCOMPLETE, describe_incomplete, run_config, trace_from_bag
 from ..experiments.paper import write_report
 from ..experiments.trace import summarize
 from . import integrity
@@ -18,11 +24,15 @@ def _error(message):
 
 def main(argv=None):
     parser = argparse.ArgumentParser(prog='sm_analyze', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter,
                                      epilog='A bag left by a killed recorder (truncated) must be '
                                             'repaired with sm_bag_recover first.')
     parser.add_argument('bags', nargs='+', metavar='BAG', help='bag directory or .mcap file recorded by sm_paper')
     parser.add_argument('--out', default='out/analysis', help='output directory (default: %(default)s)')
     parser.add_argument('--no-plots', action='store_true', help='skip the figures')
+    parser.add_argument('--allow-incomplete', action='store_true',
+                        help='analyse runs with samples missing from the bag: NaN there (in the .npz), counted in '
+                             'results.json (incomplete_samples); without it such a bag exits with status 3')
     integrity.add_ignore_crc(parser)
     args = parser.parse_args(argv)
     results, traces, configs = [], {}, {}
@@ -41,6 +51,14 @@ def main(argv=None):
                        f'({trace.dropped_last}) dropped' if trace.dropped_last else '')
             print(f'sm_analyze: note: {bag}: recovered from a damaged bag, a partial run of '
                   f'{len(trace)} samples (t = 0 .. {trace["t"][-1]:.3f} s){dropped}', file=sys.stderr)
+        incomplete = describe_incomplete(trace)
+        if incomplete and not args.allow_incomplete:
+            print(f'sm_analyze: error: {bag}: {incomplete}: not in the bag; --allow-incomplete analyses them '
+                  'as NaN', file=sys.stderr)
+            return EXIT_INCOMPLETE
+        if incomplete:
+            print(f'sm_analyze: warning: {bag}: {incomplete}: NaN in the .npz, counted in results.json',
+                  file=sys.stderr)
         summary = summarize(trace, config)
         summary['bag'] = bag
         results.append(summary)
@@ -48,6 +66,9 @@ def main(argv=None):
         configs.setdefault(config.scenario, {})[config.case] = config
     try:
         os.makedirs(args.out, exist_ok=True)
+        for scenario, by_case in traces.items():
+            for case, trace in by_case.items():
+                trace.save_npz(os.path.join(args.out, f'{configs[scenario][case].name}.npz'))
         write_report(results, traces, args.out, plots=not args.no_plots, configs=configs)
     except OSError as exc:
         return _error(f'cannot write {args.out}: {exc.strerror or exc}')
