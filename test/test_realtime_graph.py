@@ -46,10 +46,12 @@ def test_realtime_graph_runs_the_case_and_keeps_the_path_speed_in_range(realtime
     config, trace, _ = realtime_case4
     assert trace.finished
     assert len(trace) > 1000
-    assert np.all(trace['lambda_dot'] >= 0.0) and np.all(trace['lambda_dot'] <= config.lambda_dot + 1e-12)
-    assert np.max(trace['lambda_dot']) > 0.0  # the path did move
-    assert np.all(np.abs(trace['q_dot_ds']) <= config.q_dot_max + 1e-12)
-    assert np.all((trace['f_sm'] >= 0.0) & (trace['f_sm'] <= 1.0))
+    # Over the measured rows (NaN: not in the bag; supervisor_state is every 10th sample here).
+    lambda_dot, f_sm, q_dot_ds = (trace[name][~np.isnan(trace[name])] for name in ('lambda_dot', 'f_sm', 'q_dot_ds'))
+    assert np.all(lambda_dot >= 0.0) and np.all(lambda_dot <= config.lambda_dot + 1e-12)
+    assert np.max(lambda_dot) > 0.0  # the path did move
+    assert np.all(np.abs(q_dot_ds) <= config.q_dot_max + 1e-12)
+    assert f_sm.size and np.all((f_sm >= 0.0) & (f_sm <= 1.0))
 
 
 def test_realtime_simulator_reports_ticks_misses_and_skips(realtime_case4):
