@@ -2,9 +2,11 @@
 start handshake loses no message, and the recorded run equals the batch engine to 1e-9.
 
 As a user would: ``sm_record`` first (sim time, the graph engine's topics), then ``puma_sim`` (its
-command remapped to ``joint_speed_saturated``, no start barrier), ``kinematic_controller`` and
-``sm_speed_supervisor`` as separate processes with ``src/<pkg>/config/regular.yaml``. An observer that
-subscribes to path_speed and joint_states mid-run changes no number.
+command remapped to ``joint_speed_saturated``), ``kinematic_controller`` and ``sm_speed_supervisor`` as
+separate processes with ``src/<pkg>/config/regular.yaml`` and, because the bag must hold every sample,
+the graph's ``start_barrier`` (each writer waits for its readers, the recorder's included, however
+long discovery takes: docs/startup.md). An observer that subscribes to path_speed and joint_states
+mid-run changes no number.
 """
 
 import itertools
@@ -20,10 +22,12 @@ import pytest
 
 from bringup_scripts.experiments.bag_analysis import RUN_METADATA, trace_from_bag
 from bringup_scripts.experiments.batch import initial_joints, run_batch
-from bringup_scripts.experiments.graph import RECORDED_TOPICS, SUPERVISOR_TOPICS
+from bringup_scripts.experiments.graph import RECORDED_TOPICS, SUPERVISOR_TOPICS, start_barrier
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS
+from bringup_scripts.bag import BagProgress
 from bringup_scripts.launcher import domains
+from bringup_scripts.launcher.runner import StallWatchdog
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from dropin_helpers import START_TIMEOUT, start_processes  # noqa: E402
@@ -36,7 +40,7 @@ QUICK = [('puma_sim', 'kinematic_controller', 'sm_speed_supervisor'),
          ('sm_speed_supervisor', 'puma_sim', 'kinematic_controller'),
          ('kinematic_controller', 'sm_speed_supervisor', 'puma_sim')]
 GAP_S = 3.0          # between two starts: the scenario itself
-RUN_TIMEOUT = 240.0  # the controller's exit, generous for a loaded 2-core machine
+STALL_TIMEOUT = 120.0  # no new controller sample in the bag for this long: the run is stuck (any total is fine)
 DOMAIN_ID = domains.claim()  # one for all: each run's processes are stopped before the next starts
 PY = sys.executable
 
@@ -69,7 +73,9 @@ OBSERVER = textwrap.dedent('''
 def node_argv(name):
     module = {'puma_sim': 'puma_sim.node', 'kinematic_controller': 'kinematic_controller.node',
               'sm_speed_supervisor': 'sm_speed_supervisor.node'}[name]
-    argv = [PY, '-m', module, '--ros-args', '--params-file', os.path.join(ROOT, 'src', name, 'config', 'regular.yaml')]
+    barrier = ', '.join(f'"{entry}"' for entry in start_barrier(paper_case('regular', 4)))
+    argv = [PY, '-m', module, '--ros-args', '--params-file', os.path.join(ROOT, 'src', name, 'config', 'regular.yaml'),
+            '-p', f'start_barrier:=[{barrier}]']
     if name == 'puma_sim':
         argv += ['-r', 'joint_speed_command:=joint_speed_saturated']
     return argv
@@ -119,10 +125,11 @@ def run_by_hand(tmp_path, order, domain_id, observe=False):
                 exited = group.watch(max(0.0, GAP_S - (time.monotonic() - started)))
                 assert not exited, f'{exited} exited during the start:\n' + '\n'.join(group.log_tail(n) for n in exited)
         if observe:
-            wait_for_line(group, 'kinematic_controller', r'start: peers matched|lambda reached', timeout=RUN_TIMEOUT)
+            wait_for_line(group, 'kinematic_controller', r'start: peers matched|lambda reached', timeout=STALL_TIMEOUT)
             group.start('observer', [PY, '-c', OBSERVER])
         others = [n for n in group.procs if n != 'kinematic_controller']
-        group.wait_for('kinematic_controller', RUN_TIMEOUT, watch=others)
+        group.wait_for('kinematic_controller', watch=others, watchdog=StallWatchdog(
+            BagProgress(str(bag_dir), '/controller_state').poll, STALL_TIMEOUT, 'the bag\'s controller samples'))
         for name in ('observer', 'sm_speed_supervisor', 'puma_sim', 'sm_record'):
             if name in group.procs:
                 assert group.stop(name, timeout=10.0) == 0, f'{name}: {group.log_tail(name)}'

@@ -205,11 +205,13 @@ class ProcessGroup:
         return LaunchError(f'{name} (pid {proc.pid}) {what}, {describe_exit(proc.returncode)}; '
                            f'its output ends with:\n{self.log_tail(name)}')
 
-    def wait_for(self, name, timeout, watch=()):
-        """Wait for ``name`` to exit; raise LaunchError if it fails, times out, or one of ``watch`` dies first."""
-        deadline = time.monotonic() + timeout
+    def wait_for(self, name, timeout=None, watch=(), watchdog=None):
+        """Wait for ``name`` to exit; raise LaunchError if it fails, one of ``watch`` dies first, it has not
+        exited within ``timeout`` s (None: no limit), or ``watchdog`` (a ``runner.StallWatchdog``) says the
+        run stopped advancing."""
+        deadline = None if timeout is None else time.monotonic() + timeout
         proc = self.procs[name]
-        while time.monotonic() < deadline:
+        while deadline is None or time.monotonic() < deadline:
             self.note_shm()
             if proc.poll() is not None:
                 if proc.returncode != 0:
@@ -218,6 +220,9 @@ class ProcessGroup:
             for other in watch:
                 if self.procs[other].poll() is not None:
                     raise self.failure(other, f'exited while waiting for {name}')
+            stalled = watchdog.stalled(time.monotonic()) if watchdog is not None else None
+            if stalled:
+                raise LaunchError(f'{stalled} while waiting for {name}; its output ends with:\n{self.log_tail(name)}')
             time.sleep(0.05)
         raise LaunchError(f'{name} did not finish within {timeout:.0f} s; its output ends with:\n{self.log_tail(name)}')
 
