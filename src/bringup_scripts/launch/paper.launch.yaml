@@ -7,8 +7,9 @@
 #   ros2 launch bringup_scripts paper.launch.yaml scenario:=singular bag:=out/my-bag
 #
 # In lock-step the nodes hold their first messages until their peers and every subscriber already
-# in the graph (the recorder's included) are matched (docs/startup.md); start_barrier, in
-# params_file, can name more. See docs/launch.md.
+# discovered are matched, and then never run ahead of a reader's acknowledgements (docs/startup.md);
+# start_barrier, in params_file, names the readers (the recorder's) a complete bag needs whatever
+# the machine's load: sm_paper gives it. See docs/launch.md.
 launch:
 - arg:
     name: scenario
