@@ -438,7 +438,7 @@ class KinematicControllerNode(Node):
     def finish(self):
         self.get_logger().info(f'lambda reached {self.core.lam:.6f} after {self.samples} samples: done')
         # Every reader (the recorder's included) has the last sample before the node goes.
-        ros_io.flush(self, (self.desired_pub, self.saturated_pub, self.state_pub, self.marker_pub))
+        ros_io.close_lockstep(self, self.start_hold, (self.desired_pub, self.saturated_pub, self.state_pub, self.marker_pub))
         self.done = True
 
     def publish_diagnostics(self):

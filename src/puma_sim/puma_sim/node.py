@@ -348,7 +348,7 @@ class PumaSimNode(Node):
         if self.mode == 'realtime':
             print('REALTIME_STATS ' + json.dumps(self.rt.summary()), flush=True)
         else:  # what was sent reaches every reader (the recorder's included) first
-            ros_io.flush(self, (self.state_pub, self.clock_pub, self.pose_pub, self.marker_pub))
+            ros_io.close_lockstep(self, self.start_hold, (self.state_pub, self.clock_pub, self.pose_pub, self.marker_pub))
 
     def publish_diagnostics(self):
         if not self.started:

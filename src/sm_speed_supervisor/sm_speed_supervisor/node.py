@@ -481,7 +481,7 @@ class SupervisorNode(Node):
         """Shutdown (run_node): real time, the path speed ramps to 0 before the node goes (at most SHUTDOWN_RAMP_S);
         lock-step, what was sent reaches every reader first."""
         if self.mode == 'lockstep':
-            ros_io.flush(self, (self.speed_pub, self.stamped_pub, self.state_pub))
+            ros_io.close_lockstep(self, self.start_hold, (self.speed_pub, self.stamped_pub, self.state_pub))
             return
         if self.core.lambda_dot == 0.0:
             return

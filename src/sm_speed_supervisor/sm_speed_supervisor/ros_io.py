@@ -382,6 +382,13 @@ def start_hold(node, outputs, settle_time=None, period=0.02, barrier=()):
     return hold
 
 
+def close_lockstep(node, hold, writers):
+    """A lock-step node's shutdown: :func:`flush`, then one line on how long acknowledgements held it."""
+    flush(node, writers)
+    if hold is not None and hold.ack_holds:
+        node.get_logger().info(f'lock-step: {hold.ack_holds} acknowledgement holds, {hold.ack_held_ns / 1e9:.3f} s in all')
+
+
 def flush(node, writers, limit_s=3.0):
     """Wait until every matched reader of ``writers`` acknowledged everything; False (and a warning) if not
     within ``limit_s``.

@@ -133,7 +133,8 @@ class StartHold:
     waived: tuple = ()                              # gates that went on without their roles
     unacked: Dict[Hashable, int] = field(default_factory=dict)  # messages per output since the last acknowledgement
     reported: bool = False                          # the current acknowledgement hold was logged
-    ack_holds: int = 0                              # acknowledgement holds so far (/diagnostics)
+    ack_holds: int = 0                              # acknowledgement holds so far
+    ack_held_ns: int = 0                            # how long they held the outputs in all
 
     @property
     def open(self) -> bool:
@@ -186,6 +187,7 @@ class StartHold:
             return False
         if self.reported:
             self.log('acknowledged: going on')
+        self.ack_held_ns += self.now_ns() - self.held_since
         self.unacked = {}
         self._send_held()
         return True
