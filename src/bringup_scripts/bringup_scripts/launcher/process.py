@@ -21,6 +21,20 @@ import time
 from sm_speed_supervisor.dds_profile import fastdds_profile_path, use_fastdds_profile  # noqa: F401 (the path: docs)
 
 
+#: A process that keeps working after SIGINT is killed after this many stop timeouts at the latest.
+STOP_CAP = 20
+
+
+def cpu_seconds(pid):
+    """User + system CPU time of a process, s (None once it is gone): /proc/PID/stat."""
+    try:
+        with open(f'/proc/{pid}/stat') as f:
+            fields = f.read().rsplit(')', 1)[1].split()
+    except (OSError, IndexError):
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
 class LaunchError(RuntimeError):
     """A process of the graph failed; the message carries its name, exit code and stderr tail."""
 
@@ -227,19 +241,34 @@ class ProcessGroup:
         raise LaunchError(f'{name} did not finish within {timeout:.0f} s; its output ends with:\n{self.log_tail(name)}')
 
     def stop(self, name, timeout=5.0):
-        """SIGINT, then SIGKILL after ``timeout``; returns the exit code (negative if killed)."""
+        """SIGINT, then SIGKILL once it has used no CPU for ``timeout`` s; returns the exit code (negative if killed).
+
+        A process that still works after SIGINT (a recorder writing what it received, a node flushing)
+        is not killed for being slow, only for standing still; ``STOP_CAP`` timeouts bound a busy hang.
+        """
         proc = self.procs[name]
         if proc.poll() is None:
             proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                print(f'bringup: {name} (pid {proc.pid}) ignored SIGINT for {timeout} s: SIGKILL', file=sys.stderr)
-                proc.kill()
+            cap = time.monotonic() + STOP_CAP * timeout
+            used, since = cpu_seconds(proc.pid), time.monotonic()
+            while proc.poll() is None:
+                now = time.monotonic()
+                if now - since >= timeout or now >= cap:
+                    print(f'bringup: {name} (pid {proc.pid}) did not exit after SIGINT ({timeout} s without '
+                          'progress): SIGKILL', file=sys.stderr)
+                    proc.kill()
+                    try:
+                        proc.wait(timeout)
+                    except subprocess.TimeoutExpired:  # unkillable (D state): report, never hang
+                        print(f'bringup: {name} (pid {proc.pid}) survived SIGKILL for {timeout} s', file=sys.stderr)
+                    break
                 try:
-                    proc.wait(timeout)
-                except subprocess.TimeoutExpired:  # unkillable (D state): report, never hang
-                    print(f'bringup: {name} (pid {proc.pid}) survived SIGKILL for {timeout} s', file=sys.stderr)
+                    proc.wait(0.1)
+                except subprocess.TimeoutExpired:
+                    pass
+                now_used = cpu_seconds(proc.pid)
+                if now_used is not None and now_used != used:
+                    used, since = now_used, time.monotonic()
         return proc.returncode
 
     def stop_all(self, order=None, timeout=5.0):

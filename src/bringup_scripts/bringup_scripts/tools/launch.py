@@ -14,7 +14,7 @@ process's output is in ``LOG_DIR/<name>.log``.
 
 The launch ends when a node with ``on_exit: shutdown`` exits 0, when all processes have exited 0,
 or on Ctrl-C / SIGTERM; the processes still running are then stopped in reverse start order
-(SIGINT, then SIGKILL after ``--sigkill-timeout``), and the exit code is 0. A process that exits
+(SIGINT, then SIGKILL after ``--sigkill-timeout`` without progress), and the exit code is 0. A process that exits
 non-zero or is killed stops the launch the same way with a report (which one, how, the end of its
 log, how the others were stopped) and exit code 1. A bad launch file or argument: one line
 ``error: ...``, exit code 2.
@@ -47,7 +47,7 @@ def build_parser():
                         help='where the processes\' logs (and generated params files) go (default: '
                              '$ROS_LOG_DIR or ~/.ros/log, in sm_launch-<time>-<pid>)')
     parser.add_argument('--sigkill-timeout', type=float, default=5.0, metavar='S',
-                        help='SIGKILL a process this long after SIGINT if it has not exited (default 5)')
+                        help='SIGKILL a process that has not exited after SIGINT and used no CPU for this long (default 5)')
     return parser
 
 

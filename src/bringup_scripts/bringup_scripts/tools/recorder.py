@@ -65,7 +65,7 @@ from bringup_scripts import bag
 #: time: what a SIGKILL can lose. Half a second keeps "at most the last second" with margin for a
 #: loaded machine; the CPU cost is not measurable (bench/bench_recorder.py).
 FLUSH_PERIOD = 0.5
-#: After a stop request: how long to keep delivering messages already received, at most.
+#: After a stop request, while publishers are left: how long to keep delivering messages already received.
 DRAIN_TIMEOUT = 2.0
 #: Seconds rclpy may take to shut down once the bag is closed; then the process just exits.
 SHUTDOWN_TIMEOUT = 5.0
@@ -307,6 +307,10 @@ class Recorder(Node):
             msg_type, resolved, self._callback(resolved), self.qos, raw=True,
             event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False))
 
+    def publishers_left(self) -> bool:
+        """Any recorded topic still has a publisher in the graph."""
+        return any(self.count_publishers(topic) for topic in self.topics)
+
     def discover(self):
         """Subscribe to the topics of the graph the filter wants; returns the names added.
 
@@ -505,10 +509,13 @@ def main(argv=None):
                     next_flush = now + period
                 if args.max_duration and now - started >= args.max_duration:
                     break
-            # Deliver what already arrived: spin until a whole timeout passes with no message.
+            # Deliver what already arrived: spin until two timeouts pass with no message. While a
+            # publisher is left (a live graph) at most DRAIN_TIMEOUT; once every one has gone (a
+            # lock-step graph stopped in order, the recorder last) every queued message, however long
+            # a starved recorder takes.
             deadline = time.monotonic() + DRAIN_TIMEOUT
             idle = 0
-            while idle < 2 and time.monotonic() < deadline:
+            while idle < 2 and (time.monotonic() < deadline or not node.publishers_left()):
                 before = node.received
                 executor.spin_once(timeout_sec=0.05)
                 idle = idle + 1 if node.received == before else 0
