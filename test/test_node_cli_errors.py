@@ -100,6 +100,14 @@ def test_rule_rcl_refuses_mixed_list():
                      contains=('Sequence should be of same type',))
 
 
+@pytest.mark.parametrize('names', ["[a, '', b]", '[a, b, a]'])
+def test_joint_names_empty_or_repeated(tmp_path, names):
+    path = write(tmp_path, 'names.yaml', f'sm_speed_supervisor:\n  ros__parameters:\n    joint_names: {names}\n')
+    for args in (('-p', f'joint_names:={names}'), ('--params-file', path)):
+        assert_one_error('sm_speed_supervisor', '--ros-args', *args,
+                         contains=('joint_names must be distinct non-empty names',))
+
+
 def test_bad_remap_rule():
     line = assert_one_error('sm_speed_supervisor', '--ros-args', '-r', 'nonsense', contains=("'-r nonsense'",))
     assert '/project/src' not in line  # rcl's source locations are dropped

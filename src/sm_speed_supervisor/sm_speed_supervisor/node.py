@@ -144,8 +144,10 @@ class SupervisorNode(Node):
         check_switching(p['switching'], p['sigma_boundary'])
         self.core = SlidingModeSupervisor(p['a_f'], p['sample_time'], p['lambda_dot_d'], p['sigma_tolerance'],
                                           switching=p['switching'], sigma_boundary=p['sigma_boundary'])
-        names = [n for n in p['joint_names'] if n]
-        if names:
+        names = list(p['joint_names'])
+        if names in ([], ['']):
+            names = []
+        else:  # an empty or repeated name could never match a pair
             validation.check_names('joint_names', names)
         self.live = {k: p[k] for k in ('stale_timeout', 'max_deceleration', 'lockstep_stale_timeout', 'input_limit',
                                        'stamp_window')}
