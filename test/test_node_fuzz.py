@@ -47,7 +47,7 @@ class Harness:
                         and (hold is None or not hold.waiting_for()))
         if hold is not None:
             hold.settle_ns = 0  # one process, discovery done; its timer is not spun here to settle
-        self.stamp = time.monotonic_ns() if mode == 'realtime' else 0  # real time: stamps near the clock
+        self.stamp = 0  # a sample counter: no clock is compared with the stamps
 
     def spin_until(self, condition, timeout=20.0):
         deadline = time.monotonic() + timeout
@@ -91,15 +91,14 @@ ops = st.lists(st.one_of(pair_op, pair_op, pair_op, half_op, param_op, raw_op), 
 
 
 def next_stamp(h, move):
-    now = time.monotonic_ns()
-    if h.node.mode == 'realtime' and abs(h.stamp - now) > 5 * 10**9:
-        h.stamp = now  # real time: back near the clock after a jump (a far stamp is rejected: stamp_window)
     if move == 'next':
         h.stamp += 1_000_000
     elif move == 'back':
         h.stamp -= 3_000_000
     elif move == 'jump':
-        h.stamp += 10**12
+        if h.node.mode == 'realtime':
+            return h.stamp + 10**12  # one far stamp, then the earlier rhythm again: discarded (stamp_jump)
+        h.stamp += 10**12            # lock-step: the stream goes on from its jump (followed)
     return h.stamp
 
 
@@ -152,4 +151,5 @@ def test_the_fuzz_reached_full_speed_and_rejected_every_kind(harness):
     assert {'empty', 'length', 'names', 'non_finite', 'magnitude', 'stamp_repeated', 'stamp_backwards'} <= reasons
     if node.mode == 'lockstep':  # real time decodes within a budget per window: the fuzz's bursts may exceed it
         assert 'malformed' in reasons
-    assert node.mode == 'lockstep' or 'stamp_window' in reasons
+    # Lock-step the stream goes on from each jump (followed), real time it returns to the earlier rhythm (discarded).
+    assert node.pairer.jumps_followed if node.mode == 'lockstep' else 'stamp_jump' in reasons

@@ -24,13 +24,16 @@ and logged at most once a second per (topic, reason). In lock-step a pause of th
 ``lockstep_stale_timeout`` (steady clock) is reported as stale; nothing is published for it (one
 answer per pair is the protocol) and f_SM is kept, because sim time did not move either.
 
-Hostile input (docs/safety.md): the stamp order and learnt names restart after a gap of the stale
-timeout (``pairing.StampPairer``); real time rejects stamps farther than ``stamp_window`` from the
-clocks; more than one publisher on an input ramps the path speed to 0 (the graceful stop) and is
+Hostile input (docs/safety.md): stamps are judged by the stream's own rhythm, never this node's
+clocks: a stamp that jumps more than ``stamp_jump`` median periods ahead is held, and discarded
+(counted) when the next pair continues the earlier rhythm; the stamp order and learnt names restart
+after a gap of the stale timeout (``pairing.StampPairer``); real time, opt-in, ``stamp_window``
+rejects stamps far from every clock of this node; more than one publisher on an input ramps the path speed to 0 (the graceful stop) and is
 an ERROR in /diagnostics; real time decodes at most ``pairing.INPUT_BUDGET`` inputs per window and
 spins the wait-set executor (due timers first), so a flood costs freshness, never the schedule.
 """
 
+import dataclasses
 import math
 import sys
 import time
@@ -46,8 +49,8 @@ from std_msgs.msg import Float64
 from . import ros_io, stream_io, validation
 from .liveness import (DEFAULT_STALE_SAMPLES, DEFAULT_STOP_SAMPLES, MIN_STALE_SAMPLES, ConsumerHold, InputWatch,
                        PeriodCheck, resolve_max_deceleration, resolve_stale_timeout, stop_ramp, stop_step)
-from .pairing import (INPUT_BUDGET, INPUTS, MAX_PENDING, Half, InputBudget,  # noqa: F401 (MAX_PENDING: the limit)
-                      StampPairer)
+from .pairing import (INPUT_BUDGET, INPUTS, JUMP_SAMPLES, MAX_PENDING, PAIR_TOPIC,  # noqa: F401 (MAX_PENDING)
+                      Half, InputBudget, StampPairer, time_base)
 from .supervisor import (DEFAULT_SIGMA_BOUNDARY, DEFAULT_SIGMA_TOLERANCE, SlidingModeSupervisor, check_parameters,
                          check_switching)
 
@@ -73,8 +76,14 @@ PARAMETERS = [
                  float_range=(0.0, 1e12)),
     ros_io.Param('lockstep_stale_timeout', 1.0, 'lockstep: no pair for this long (wall clock, s) is reported '
                  'stale in /diagnostics (the loop is paused, nothing moves)', float_range=(1e-3, 3600.0)),
-    ros_io.Param('stamp_window', 10.0, 'realtime: inputs stamped farther than this (s) from both the steady and '
-                 'the system clock are rejected (stamp_window); 0: no check', float_range=(0.0, 1e9)),
+    ros_io.Param('stamp_window', 0.0, 'realtime, opt-in: inputs stamped farther than this (s) from the steady, the '
+                 'system and the ROS clock are rejected (stamp_window), the WARN says which time base the stamps seem '
+                 'to use; 0: no check (stamps are judged by their own rhythm only)', float_range=(0.0, 1e9)),
+    ros_io.Param('stamp_jump', JUMP_SAMPLES, 'a stamp more than this many median periods of the recent pair stamps '
+                 'after the last pair is held as suspect: discarded (counted) if the next pair continues the '
+                 'earlier rhythm, followed if the next pair continues from it', int_range=(2, 10**9), read_only=True),
+    ros_io.Param('stamp_jump_time', 0.0, 'the jump window as stamp time, s, instead of stamp_jump (0: stamp_jump '
+                 'median periods)', float_range=(0.0, 1e9), read_only=True),
     ros_io.Param('joint_names', [''], "joint names both inputs must carry, in order; [''] means: those of the "
                  'first accepted pair', read_only=True),
     ros_io.Param('input_limit', 1e6, 'inputs with a |joint speed| above this (rad/s) are rejected as absurd',
@@ -152,7 +161,8 @@ class SupervisorNode(Node):
         self.live = {k: p[k] for k in ('stale_timeout', 'max_deceleration', 'lockstep_stale_timeout', 'input_limit',
                                        'stamp_window')}
         # No names: learnt from the first accepted pair, and again after a gap of the stale timeout.
-        self.pairer = StampPairer(names or None, gap_ns=self.stale_timeout_ns(), stamp_window_ns=self.stamp_window_ns())
+        self.pairer = StampPairer(names or None, gap_ns=self.stale_timeout_ns(), stamp_window_ns=self.stamp_window_ns(),
+                                  jump_samples=p['stamp_jump'], jump_ns=ros_io.seconds_to_ns(p['stamp_jump_time']))
         self.add_on_set_parameters_callback(self.on_set_parameters)
 
         self.speed_pub = self.create_publisher(Float64, 'path_speed', ros_io.STREAM_QOS)
@@ -189,7 +199,9 @@ class SupervisorNode(Node):
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.system = Clock(clock_type=ClockType.SYSTEM_TIME)
         self.watch = InputWatch(self.stale_timeout_ns())
-        self.create_timer(p['diagnostics_period'], self.publish_diagnostics, clock=self.steady)
+        self.diagnostics_period_ns = ros_io.seconds_to_ns(p['diagnostics_period'])
+        self.diagnostics_due_ns = self.steady.now().nanoseconds + self.diagnostics_period_ns
+        self.create_timer(p['diagnostics_period'], self.on_diagnostics_timer, clock=self.steady)
         self.create_timer(SOURCE_CHECK_PERIOD, self.count_sources, clock=self.steady)
         self.watchdog = None
         self.stop_timer = None      # realtime, event trigger: paces the stop ramp at sample_time
@@ -269,15 +281,29 @@ class SupervisorNode(Node):
     def on_input(self, msg, index):
         """:param msg: joint_state_cdr.JointStateData (``stream_io.from_message`` of a JointState message)"""
         now = self.steady.now().nanoseconds
-        clocks = (now, self.system.now().nanoseconds) if self.mode == 'realtime' else ()
+        if now >= self.diagnostics_due_ns:  # an input flood must not hold /diagnostics back (FIFO executor)
+            self.publish_diagnostics()
+        clocks = self.clocks(now) if self.pairer.stamp_window_ns is not None else ()
         outcome = self.pairer.add(index, msg.stamp_ns, Half(msg.name, msg.velocity, msg),
-                                  self.live['input_limit'], now, clocks)
-        if outcome.rejection is not None:
-            self.monitor.reject(outcome.topic, outcome.rejection)
-            return
+                                  self.live['input_limit'], now, tuple(c for _, c in clocks))
+        if outcome.rejection is not None and outcome.rejection.reason == 'stamp_window':
+            base = time_base(msg.stamp_ns, clocks, self.pairer.stamp_window_ns)
+            outcome = dataclasses.replace(outcome, rejection=outcome.rejection._replace(
+                detail=f'{outcome.rejection.detail}; the stream seems to use {base} (stamp_window: 0 turns the '
+                       'check off)'))
         self.on_outcome(outcome)
 
+    def clocks(self, steady_ns):
+        """The clocks stamp_window compares with, ``(name, ns)``."""
+        ros = 'sim time' if self.get_parameter('use_sim_time').value else 'ROS time'
+        return (('the steady clock', steady_ns), ('ROS time (the system clock)', self.system.now().nanoseconds),
+                (ros, self.get_clock().now().nanoseconds))
+
     def on_outcome(self, outcome):
+        for rejection in outcome.discarded:
+            self.monitor.reject(PAIR_TOPIC, rejection)
+        if outcome.rejection is not None:
+            self.monitor.reject(outcome.topic, outcome.rejection)
         if outcome.pair is None:
             return
         pair = outcome.pair
@@ -393,7 +419,8 @@ class SupervisorNode(Node):
                     self.stop_timer.reset()  # the stop ramp, one step per sample_time
                 # Start the stamp order afresh: a restarted controller, or one bogus future stamp, must not
                 # lock the inputs out for longer than the timeout.
-                self.pairer.restart()
+                for rejection in self.pairer.restart():
+                    self.monitor.reject(PAIR_TOPIC, rejection)
                 self.latest_pair = None
                 self.get_logger().warning(f'inputs stale for {self.live["stale_timeout"]} s: path speed ramps to 0 '
                                           f'at {self.max_deceleration():.4g} 1/s^2', throttle_duration_sec=1.0)
@@ -510,7 +537,12 @@ class SupervisorNode(Node):
             return DiagnosticStatus.OK, 'limit-constrained'
         return DiagnosticStatus.OK, 'free-running'
 
+    def on_diagnostics_timer(self):
+        if self.steady.now().nanoseconds >= self.diagnostics_due_ns - self.diagnostics_period_ns // 2:
+            self.publish_diagnostics()
+
     def publish_diagnostics(self):
+        self.diagnostics_due_ns = self.steady.now().nanoseconds + self.diagnostics_period_ns
         level, message = self.status()
         sliding = self.sliding_pairs / self.window_pairs if self.window_pairs else 0.0
         age = self.watch.freshness.age_ns(self.steady.now().nanoseconds)
@@ -518,6 +550,8 @@ class SupervisorNode(Node):
                   ('lambda_dot_d', self.core.lambda_dot_d), ('pairs', self.pairs),
                   ('sliding_fraction', round(sliding, 4)), ('stale', self.stale),
                   ('stale_events', self.watch.stale_events), ('order_restarts', self.pairer.order_restarts),
+                  ('stamp_jumps_discarded', self.pairer.jumps_discarded),
+                  ('stamp_jumps_followed', self.pairer.jumps_followed),
                   ('over_budget', 0 if self.budget is None else self.budget.dropped),
                   ('publishers', ' '.join(f'{t}={n}' for t, n in self.input_publishers.items())),
                   ('input_age_s', 'none' if age is None else f'{age / 1e9:.4f}'),

@@ -13,7 +13,7 @@ from typing import NamedTuple
 
 #: Why a message was rejected (the keys of the /diagnostics counters).
 REASONS = ('empty', 'length', 'names', 'non_finite', 'magnitude', 'stamp_repeated', 'stamp_backwards',
-           'stamp_unexpected', 'stamp_window', 'multiple_publishers', 'malformed')
+           'stamp_unexpected', 'stamp_window', 'stamp_jump', 'multiple_publishers', 'malformed')
 
 
 class Rejection(NamedTuple):

@@ -8,6 +8,7 @@ time: also interleaved with it), leaves the pairer refusing valid pairs for long
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from sm_speed_supervisor.pairing import MIN_RHYTHM as MIN_RHYTHM_PAIRS
 from sm_speed_supervisor.pairing import Half, StampPairer
 
 NAMES = ['a', 'b', 'c']
@@ -162,3 +163,102 @@ def test_lockstep_one_hostile_message_mid_run_never_stops_the_loop(message, at, 
             answered = any(o.pair is not None and o.pair.stamp_ns == stamp for o in p.expire(t))
             assert t - sent <= GAP + 20 * MS, f'sample {k} waits'
         t += MS
+
+
+def stream_pairs(p, stamps, now=0):
+    """Both halves of each stamp; the stamps of the pairs that completed."""
+    done = []
+    for stamp in stamps:
+        p.add(0, stamp, good(), BOUND, now)
+        out = p.add(1, stamp, good(), BOUND, now)
+        if out.pair is not None:
+            done.append(stamp)
+    return done
+
+
+@given(st.sampled_from([0, 1_700_000_000 * 10**9, 12_345 * MS]), st.integers(1, 20))
+def test_any_time_base_is_answered_with_the_defaults(origin, period_ms):
+    """ROS time, sim time or a sample counter from 0: the rhythm is the stream's own, no clock is asked."""
+    p = StampPairer(gap_ns=GAP)
+    stamps = [origin + k * period_ms * MS for k in range(50)]
+    assert stream_pairs(p, stamps) == stamps
+
+
+@given(st.integers(4, 20), st.sampled_from([Y2038, 10**9 * 3600]), st.integers(0, 1), st.booleans())
+def test_a_far_stamp_mid_stream_is_held_then_discarded_and_counted(before, far, index, both):
+    p = StampPairer(gap_ns=GAP)
+    stamps = [k * MS for k in range(1, before + 1)]
+    assert stream_pairs(p, stamps) == stamps
+    for i in ((0, 1) if both else (index,)):
+        out = p.add(i, stamps[-1] + far, good('bad'), BOUND)
+        assert out.held and out.pair is None and out.rejection is None
+    assert p.last_stamp_ns == stamps[-1]
+    p.add(0, stamps[-1] + MS, good(), BOUND)
+    out = p.add(1, stamps[-1] + MS, good(), BOUND)
+    assert out.pair.stamp_ns == stamps[-1] + MS and [r.reason for r in out.discarded] == ['stamp_jump']
+    assert p.jumps_discarded == 1 and not p.suspects
+    more = [stamps[-1] + k * MS for k in range(2, 40)]
+    assert stream_pairs(p, more) == more
+
+
+def test_a_stream_that_jumps_itself_goes_on_from_the_jump():
+    p = StampPairer(gap_ns=GAP)
+    assert stream_pairs(p, [k * MS for k in range(1, 10)])
+    assert stream_pairs(p, [3600 * 10**9]) == []                 # held
+    later = [3600 * 10**9 + k * MS for k in range(1, 10)]
+    assert stream_pairs(p, later) == later and p.jumps_followed == 1 and p.jumps_discarded == 0
+    assert not p.suspects and p.last_stamp_ns == later[-1]
+
+
+def test_lockstep_a_jump_answered_after_the_gap_is_undone_by_the_earlier_rhythm():
+    p = StampPairer(gap_ns=GAP)
+    assert stream_pairs(p, [k * MS for k in range(1, 6)], now=0)
+    assert stream_pairs(p, [Y2038], now=0) == []                  # held: the controller waits for its answer
+    assert p.expire(GAP // 2) == []
+    answered = [o.pair.stamp_ns for o in p.expire(2 * GAP) if o.pair]
+    assert answered == [Y2038]                                    # a jumping lock-step stream is not stuck
+    first = p.add(0, 6 * MS, good(), BOUND, 2 * GAP)               # the rhythm from before: the jump is undone
+    out = p.add(1, 6 * MS, good(), BOUND, 2 * GAP)
+    assert out.pair.stamp_ns == 6 * MS and [r.reason for r in first.discarded + out.discarded] == ['stamp_jump']
+    assert stream_pairs(p, [k * MS for k in range(7, 20)], now=2 * GAP) == [k * MS for k in range(7, 20)]
+
+
+def test_a_flood_of_far_stamps_between_valid_pairs_never_keeps_one_out():
+    p = StampPairer(gap_ns=GAP)
+    assert stream_pairs(p, [k * MS for k in range(1, 6)])
+    for k in range(6, 200):
+        for j in range(3):
+            p.add(j % 2, Y2038 + k * 10 + j, good('bad'), BOUND)
+        assert stream_pairs(p, [k * MS]) == [k * MS]
+        assert len(p.suspects) <= 8
+
+
+far_or_old = st.tuples(st.integers(0, 1), st.sampled_from(['far', 'old']), st.integers(0, 2 * WINDOW),
+                       st.integers(0, len(SHAPES) - 1))
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.lists(far_or_old, max_size=6), min_size=1, max_size=30), st.integers(0, 10**12))
+def test_lockstep_valid_pairs_between_far_or_old_hostile_ones_are_answered_at_once(bursts, first_stamp):
+    """Once the stream has its rhythm, far-future and old stamps of any shape keep no valid pair waiting."""
+    p = StampPairer(gap_ns=GAP)
+    stamps = [first_stamp + k * MS for k in range(MIN_RHYTHM_PAIRS)]
+    assert stream_pairs(p, stamps) == stamps
+    k = len(stamps)
+    for burst in bursts:
+        for index, kind, offset, shape in burst:
+            names, values = SHAPES[shape]
+            stamp = Y2038 + offset if kind == 'far' else max(0, p.last_stamp_ns - offset)
+            p.add(index, stamp, Half(names, values, 'bad'), BOUND)
+        stamp = first_stamp + k * MS
+        assert stream_pairs(p, [stamp]) == [stamp]
+        k += 1
+
+
+def test_on_a_fresh_pairer_a_far_first_pair_gives_way_to_a_stream_behind_it():
+    """No rhythm yet to judge the first pair by: pairs with a rhythm of their own behind it restart the order."""
+    p = StampPairer(gap_ns=GAP)
+    assert stream_pairs(p, [Y2038]) == [Y2038]
+    stamps = [k * MS for k in range(1, 30)]
+    answered = stream_pairs(p, stamps)
+    assert answered == stamps[MIN_RHYTHM_PAIRS - 1:] and p.jumps_discarded == 1
