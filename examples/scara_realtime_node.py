@@ -9,8 +9,8 @@ anybody) it computes the resolved rate
     q_dot_d  = J(q)^-1 (dp/dlambda * lambda_dot + Kp (p_ref - p))
     q_dot_ds = s * q_dot_d,  s = min(1, min_i limit_i / |q_dot_d,i|)    (direction kept; s = 1: unchanged)
 
-publishes both as sensor_msgs/JointState (velocity, stamped with CLOCK_MONOTONIC) on ``q_dot_desired``
-and ``q_dot_scaled``, integrates the arm (q += Ts q_dot_ds) and lambda, and uses the newest
+publishes both as sensor_msgs/JointState (velocity, stamped with ``--stamps``: CLOCK_MONOTONIC, a
+sample counter k*Ts from 0, or sim time it publishes on /clock itself) on ``q_dot_desired`` and ``q_dot_scaled``, integrates the arm (q += Ts q_dot_ds) and lambda, and uses the newest
 ``path_rate_stamped`` answer (sensor_msgs/JointState, velocity [lambda_dot], the stamp of the pair
 it answers) as lambda_dot. It counts answers for the pair just sent (on time) and for an older one
 (late). When the newest answer is older than ``--stale-timeout`` (no supervisor, or it stopped
@@ -151,6 +151,11 @@ class AnswerWatch:
         self.last_sent_ns = stamp_ns
 
 
+STAMPS = ('steady', 'counter', 'sim')
+#: --stamps sim: the sim time of the first sample, s (a simulator that has run for a while).
+SIM_START = 1234.5
+
+
 def parse(argv):
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--sample-time', type=float, default=0.01, help="Ts of the controller's timer, s "
@@ -162,6 +167,9 @@ def parse(argv):
     parser.add_argument('--lambda-dot-d', type=float, default=1.0, help='--no-supervisor: the constant lambda_dot')
     parser.add_argument('--no-supervisor', action='store_true',
                         help='run at --lambda-dot-d in this process, without ROS (the scaling alone)')
+    parser.add_argument('--stamps', choices=STAMPS, default='steady',
+                        help="the pairs' stamps: 'steady' (CLOCK_MONOTONIC), 'counter' (k * Ts from 0) or 'sim' "
+                        '(sim time from SIM_START, published on /clock by this node; the supervisor needs none)')
     parser.add_argument('--json', action='store_true', help='print the summary as JSON')
     parser.add_argument('--timeout', type=float, default=60.0,
                         help='give up when no supervisor appears within this long, or the path takes longer, s')
@@ -220,6 +228,24 @@ def main(argv=None):
 
     sub = node.create_subscription(JointState, 'path_rate_stamped', on_answer, qos)
     arm = ScaraLoop(args.sample_time)
+    clock_pub = None
+    if args.stamps == 'sim':
+        from rosgraph_msgs.msg import Clock as ClockMsg
+        clock_pub = node.create_publisher(ClockMsg, '/clock', qos)
+    ticks = [0]
+
+    def stamp_now():
+        """This sample's stamp, ns, on the time base of ``--stamps`` (answers are judged on it too)."""
+        k, ticks[0] = ticks[0], ticks[0] + 1
+        if args.stamps == 'steady':
+            return time.monotonic_ns()               # CLOCK_MONOTONIC: the supervisor's steady clock
+        offset = int(SIM_START * 1e9) if args.stamps == 'sim' else 0
+        stamp_ns = offset + k * int(round(args.sample_time * 1e9))
+        if clock_pub is not None:
+            msg = ClockMsg()
+            msg.clock.sec, msg.clock.nanosec = divmod(stamp_ns, 1_000_000_000)
+            clock_pub.publish(msg)
+        return stamp_ns
 
     def joint_state(stamp_ns, velocity):
         msg = JointState(name=JOINT_NAMES, velocity=[float(v) for v in velocity])
@@ -229,7 +255,7 @@ def main(argv=None):
     def tick():
         if arm.finished:
             return
-        now_ns = time.monotonic_ns()                 # CLOCK_MONOTONIC: the supervisor's steady clock
+        now_ns = stamp_now()
         q_dot_d, q_dot_ds = arm.step(watch.next_lambda_dot(now_ns))
         pub_d.publish(joint_state(now_ns, q_dot_d))  # a pair: the same stamp, the same names
         pub_s.publish(joint_state(now_ns, q_dot_ds))

@@ -362,13 +362,16 @@ def scara_commands():
     return [' '.join(line.split()) for line in joined.splitlines() if line.strip().startswith('tools/run ')]
 
 
-def test_the_scara_example_runs_in_real_time_beside_the_supervisor_node(tmp_path):
+@pytest.mark.parametrize('stamps', ['steady', 'counter', 'sim'])
+def test_the_scara_example_runs_in_real_time_beside_the_supervisor_node(tmp_path, stamps):
+    """With the example's params file (no clock check): stamps from CLOCK_MONOTONIC, a sample counter from 0, or
+    sim time the supervisor has no /clock for, all answered; the path completes within the tube."""
     with open(os.path.join(ROOT, 'docs', 'dropin.md')) as f:
         dropin = ' '.join(f.read().replace('\\\n', ' ').split())
     assert all(c in dropin for c in scara_commands()), 'docs/dropin.md shows other commands than the example'
     supervisor, arm = (argv_of(c) for c in scara_commands())
     assert supervisor[3:5] == ['sm_speed_supervisor.node', '--ros-args'] and arm[2].endswith('scara_realtime_node.py')
-    arm[3:3] = ['--json', '--timeout', '60']
+    arm[3:3] = ['--json', '--timeout', '60', '--stamps', stamps]
     group = start_group(tmp_path)
     cwd = os.getcwd()
     os.chdir(ROOT)  # the docstring's relative paths

@@ -37,10 +37,13 @@ class Peer(Probe):
         super().__init__(domain_id, name, spin_timeout=0.002)
         self.inputs = [self.pub(t) for t in ('joint_speed_desired', 'joint_speed_saturated')]
 
-    def pair(self, stamp_ns, q_dot_d=(0.1,) * 6, q_dot_ds=None, names=NAMES):
-        self.inputs[0].publish(ros_io.joint_state(stamp_ns, names, velocity=q_dot_d))
-        self.inputs[1].publish(ros_io.joint_state(stamp_ns, names, velocity=q_dot_d if q_dot_ds is None
-                                                  else q_dot_ds))
+    def pair(self, stamp_ns, q_dot_d=(0.1,) * 6, q_dot_ds=None, names=NAMES, junk=False):
+        """``junk``: position and effort arrays of other lengths and non-finite values (only velocity is used)."""
+        for pub, velocity in zip(self.inputs, (q_dot_d, q_dot_d if q_dot_ds is None else q_dot_ds)):
+            msg = ros_io.joint_state(stamp_ns, names, velocity=velocity)
+            if junk:
+                msg.position, msg.effort = [float('nan'), 1e300, -0.0], [float('inf')] * 9
+            pub.publish(msg)
 
     def stream(self, duration, **pair_args):
         """Pairs every TS s, stamped with the steady clock, for ``duration`` s while spinning."""
@@ -106,7 +109,8 @@ def wait_moving(probe, since_ns, what):
 
 @pytest.mark.parametrize('trigger', ['timer', 'event'])
 def test_realtime_a_2038_stamp_after_stale_inputs_is_rejected_and_pairs_flow_at_once(supervisor, trigger):
-    probe = supervisor(DOMAIN + (trigger == 'event'), **realtime(realtime_trigger=trigger))
+    """With the opt-in clock check (stamp_window): the probe stamps with the steady clock."""
+    probe = supervisor(DOMAIN + (trigger == 'event'), **realtime(realtime_trigger=trigger, stamp_window=10.0))
     wait_moving(probe, 0, 'start')
     probe.spin_for(3 * STALE)                      # stale: the stamp order restarts
     probe.wait_until(lambda: probe.diagnostics().get('stale') == 'True', what='stale')
@@ -276,3 +280,85 @@ def test_a_one_second_flood_costs_freshness_never_the_schedule(supervisor, trigg
     assert diag and max(gaps) <= 0.1 * 1.2 + 0.05
     if trigger == 'timer':
         assert len(speeds) >= 0.8 * (end - start) / 1e9 / TS
+
+
+def answered(probe):
+    return {ros_io.stamp_to_ns(m.header.stamp) for _, m in probe.log['path_speed_stamped']}
+
+
+LIMIT = 2.0   # input_limit of the tests below, rad/s
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_one_far_future_pair_is_discarded_and_counted_and_every_pair_after_the_next_is_answered(supervisor, mode):
+    """Stamps are a sample counter from 0 (k * TS): no clock of the node is asked. After one pair stamped in
+    2038, ordinary pairs, pairs at input_limit and pairs with junk position/effort arrays are all answered."""
+    params = realtime(realtime_trigger='event', input_limit=LIMIT) if mode == 'realtime' else dict(
+        input_limit=LIMIT, lockstep_stale_timeout=30.0)   # lock-step: no gap may be what answers them
+    probe = supervisor(DOMAIN + 6 + (mode == 'realtime') * 2, **params)
+    probe.sub('path_speed_stamped')
+    stamp = (lambda k: k * ros_io.seconds_to_ns(TS))
+    kinds = [dict(), dict(q_dot_d=(LIMIT, -LIMIT) + (0.1,) * 4), dict(junk=True)]
+    sent = []
+
+    def sample(k, **kind):
+        probe.pair(stamp(k), **kind)
+        sent.append(stamp(k))
+        if mode == 'lockstep':   # the controller waits for each answer
+            probe.wait_until(lambda: stamp(k) in answered(probe), what=f'the answer to pair {k}')
+        else:
+            probe.spin_for(TS)
+
+    for k in range(1, 11):
+        sample(k)
+    probe.pair(Y2038)                                  # no answer awaited: its sender is not the loop
+    for k in range(11, 71):
+        sample(k, **kinds[k % 3])
+    after = sent[sent.index(stamp(11)) + 1:]
+    probe.wait_until(lambda: set(after) <= answered(probe), timeout=10.0, what='every pair after the next answered')
+    probe.wait_until(lambda: probe.diagnostics().get('stamp_jumps_discarded') == '1', timeout=10.0,
+                     what='the far pair counted')
+    diag = probe.diagnostics()
+    assert diag['rejected/stamp_jump'] == '1' and Y2038 not in answered(probe)
+    assert diag.get('rejected/magnitude', '0') == '0' and diag.get('rejected/malformed', '0') == '0'
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_with_the_defaults_any_time_base_of_the_stamps_is_answered(supervisor, mode):
+    """A sample counter from 0, sim time far from this node's clocks, and ROS time: all paired and answered."""
+    probe = supervisor(DOMAIN + 7, **(realtime(realtime_trigger='event') if mode == 'realtime' else {}))
+    probe.sub('path_speed_stamped')
+    ts = ros_io.seconds_to_ns(TS)
+    for origin in (0, 5_000 * 10**9 + 123, time.time_ns()):   # each base after the other: the stream jumps
+        stamps = [origin + k * ts for k in range(1, 21)]
+        for s in stamps:
+            probe.pair(s)
+            if mode == 'lockstep':
+                probe.wait_until(lambda: s in answered(probe) or s == stamps[0], timeout=10.0, what=f'answer {s}')
+            else:
+                probe.spin_for(TS)
+        probe.wait_until(lambda: set(stamps[1:]) <= answered(probe), timeout=10.0, what=f'stamps from {origin}')
+    assert probe.diagnostics().get('rejected', '0') == '0'
+
+
+LOCKSTEP_FLOOD_PERIOD = 0.25
+
+
+def test_a_lockstep_flood_keeps_diagnostics_within_three_periods(supervisor):
+    probe = supervisor(DOMAIN + 4, diagnostics_period=LOCKSTEP_FLOOD_PERIOD)
+    flood = subprocess.Popen([sys.executable, '-c', FLOOD, str(DOMAIN + 4), '1.0'], stdout=subprocess.PIPE, text=True,
+                             env=graph_environment(DOMAIN + 4))
+    try:
+        probe.wait_until(lambda: flood.poll() is not None, timeout=60.0, what='the flood to end')
+    finally:
+        if flood.poll() is None:
+            flood.kill()
+    out = dict((line.split()[0], line.split()[1:]) for line in flood.stdout.read().splitlines())
+    start, end = int(out['start'][0]), int(out['end'][0])
+    probe.wait_until(lambda: probe.log['/diagnostics'][-1][0] > end + 2 * LOCKSTEP_FLOOD_PERIOD * 1e9, timeout=30.0,
+                     what='/diagnostics after the flood')
+    steady = [t for t, _ in probe.log['/diagnostics']]
+    gaps = [(b - a) / 1e9 for a, b in zip(steady, steady[1:]) if b > start and a < end]
+    print(f'\nlock-step flood {(end - start) / 1e9:.2f} s: largest /diagnostics gap {max(gaps):.3f} s '
+          f'(period {LOCKSTEP_FLOOD_PERIOD} s)')
+    assert max(gaps) <= 3 * LOCKSTEP_FLOOD_PERIOD
