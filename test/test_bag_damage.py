@@ -123,9 +123,10 @@ def test_a_flipped_bit_anywhere_in_a_chunk_is_detected_by_all_three_tools(run_ba
             for name in TOOLS:
                 code, out, err = run_tool(name, tool_argv(name, damaged, tmp_path), capsys)
                 context = f'{name}: bit 0x{mask:02x} of byte {offset} ({offset - index.chunk_start_offset} into the chunk)'
-                if name == 'sm_bag_recover' and code == 0:
-                    # Written: only when nothing was lost, and it says where the damage was.
-                    assert where in out and 'no damage found' not in out, context
+                if name == 'sm_bag_recover':
+                    # Always written, and it says where the damage was (a lost chunk: one warning line).
+                    assert code == 0 and where in out + err and 'no damage found' not in out, context
+                    assert len(err.splitlines()) <= 1, (context, err)
                     continue
                 lines = err.strip().splitlines()
                 assert code != 0 and len(lines) == 1, (context, code, err)
@@ -194,11 +195,9 @@ def test_a_lost_first_chunk_leaves_its_channels_to_the_summary_or_metadata_yaml(
     last_byte = first.chunk_start_offset + first.chunk_length - 1      # in a message: CRC fails
     damaged = damaged_copy(run_bag, tmp_path, {last_byte: 0x01})
     out_dir = tmp_path / 'recovered'
-    code, _out, err = run_tool('sm_bag_recover', [str(damaged), '--output', str(out_dir)], capsys)
-    assert code == 1 and f'chunk at byte {first.chunk_start_offset}: CRC mismatch' in err
-    assert not out_dir.exists()
-    code, out, err = run_tool('sm_bag_recover', [str(damaged), '--output', str(out_dir), '--ignore-crc'], capsys)
+    code, out, err = run_tool('sm_bag_recover', [str(damaged), '--output', str(out_dir)], capsys)
     assert code == 0 and err.startswith('sm_bag_recover: warning: ') and len(err.splitlines()) == 1
+    assert f'chunk at byte {first.chunk_start_offset}: CRC mismatch' in out and f'byte {first.chunk_start_offset}' in err
     # Every topic is there (its channel from the summary), less the lost chunk's messages.
     assert rosbags_counts(out_dir) == less_lost(mcap_counts(mcap_file))
 
@@ -256,7 +255,7 @@ def test_the_commands_refuse_a_damaged_bag_in_one_line_and_ignore_crc_proceeds(r
     path, _mcap_file, original = run_bag
     index = next(i for i in chunk_indexes(original)[1:] if clock_byte(original, i) is not None)
     damaged = damaged_copy(run_bag, tmp_path, {clock_byte(original, index): 0x01})
-    for name, code in (('sm_analyze', 1), ('sm_replay', 2), ('sm_bag_recover', 1)):
+    for name, code in (('sm_analyze', 1), ('sm_replay', 2)):   # sm_bag_recover: test_recover_* below
         p = subprocess.run([name] + tool_argv(name, damaged, tmp_path), capture_output=True, text=True,
                            env=_child_env(), timeout=60)
         assert p.returncode == code and len(p.stderr.splitlines()) == 1, (name, p.stderr)
@@ -353,3 +352,100 @@ def test_a_yaml_alias_bomb_is_refused_by_every_tool_in_under_a_second(run_bag, t
     code, out, _err = run_tool('sm_bag_recover', tool_argv('sm_bag_recover', damaged, tmp_path), capsys)
     assert code == 0 and 'aliases are not accepted' in out
     assert time.monotonic() - start < 5.0
+
+
+def chunk_contents(data):
+    """[(chunk offset, [(topic, log_time, data)])] by mcap's chunk-level reading of an intact file."""
+    from io import BytesIO
+    from mcap.reader import SeekingReader
+    reader = SeekingReader(BytesIO(data))
+    summary = reader.get_summary()
+    topics = {c.id: c.topic for c in summary.channels.values()}
+    out = []
+    from mcap.records import Message
+    for index in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        import mcap.reader as mr
+        stream = BytesIO(data)
+        stream.seek(index.chunk_start_offset)
+        chunk = next(mr.StreamReader(stream, skip_magic=True, emit_chunks=True).records)
+        records = mr.breakup_chunk(chunk)
+        out.append((index.chunk_start_offset, [(topics[m.channel_id], m.log_time, bytes(m.data))
+                                               for m in records if isinstance(m, Message)]))
+    return out
+
+
+def recovered_messages(bag_dir):
+    """Counter of (topic, log_time, data) in a bag, by mcap's reader and, the same, by rosbags'."""
+    from collections import Counter
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    [file] = bag.mcap_files(bag_dir)
+    with open(file, 'rb') as f:
+        by_mcap = Counter((c.topic, m.log_time, bytes(m.data)) for _s, c, m in make_reader(f).iter_messages())
+    with AnyReader([Path(bag_dir)]) as reader:
+        by_rosbags = Counter((c.topic, t, bytes(raw)) for c, t, raw in reader.messages())
+    assert by_mcap == by_rosbags
+    return by_mcap
+
+
+def test_recover_a_flipped_bit_in_each_of_10_random_chunks_keeps_every_other_chunk(run_bag, tmp_path):
+    """The run's messages rewritten in small chunks; one bit flipped in one random chunk at a time (content, CRC
+    field or framing): exit 0, every message of every other chunk present and byte-identical, the chunk named."""
+    from collections import Counter
+    path, _mcap_file, _original = run_bag
+    source = bag.bag_info(path)
+    writer = bag.BagWriter(tmp_path / 'small', fsync=False, chunk_size=16_000)
+    for name, values in bag.iter_metadata(path):
+        if name != 'rosbag2':
+            writer.add_metadata(name, values)
+    for name, t in source.topics.items():
+        writer.add_topic(name, t.type_name, t.offered_qos_profiles, t.type_hash, t.definition, t.schema_encoding)
+    for m in bag.read(path, order='file'):
+        writer.write(m.topic, m.data, m.log_time_ns, m.publish_time_ns)
+    file = writer.path
+    writer.close()
+    original = file.read_bytes()
+    chunks = chunk_contents(original)
+    assert len(chunks) >= 10
+    whole = Counter(item for _offset, items in chunks for item in items)
+    assert recovered_messages(tmp_path / 'small') == whole
+    rng = random.Random(20)
+    for offset, items in rng.sample(chunks, 10):
+        index = next(i for i in chunk_indexes(original) if i.chunk_start_offset == offset)
+        byte = rng.choice(chunk_positions(index, rng))
+        damaged = bytearray(original)
+        damaged[byte] ^= 1 << rng.randrange(8)
+        bag_dir = tmp_path / 'damaged'
+        shutil.rmtree(bag_dir, ignore_errors=True)
+        shutil.copytree(tmp_path / 'small', bag_dir)
+        (bag_dir / file.name).write_bytes(bytes(damaged))
+        out_dir = tmp_path / 'recovered'
+        p = subprocess.run(['sm_bag_recover', str(bag_dir), '--output', str(out_dir), '--force'], capture_output=True,
+                           text=True, env=_child_env(), timeout=120)
+        context = f'byte {byte} ({byte - offset} into the chunk at {offset})'
+        assert p.returncode == 0, (context, p.stderr)
+        assert f'chunk at byte {offset}' in p.stdout + p.stderr, (context, p.stdout)
+        assert len(p.stderr.splitlines()) <= 1, (context, p.stderr)
+        got = recovered_messages(out_dir)
+        others = whole - Counter(items)
+        assert not others - got, (context, sum((others - got).values()))       # every other chunk, byte-identical
+        assert not got - whole, context                                      # nothing altered slipped in
+        if p.stderr:
+            assert p.stderr.startswith('sm_bag_recover: warning: ') and f'byte {offset} (' in p.stderr, p.stderr
+
+
+def test_recover_keeps_unverified_records_only_when_asked_and_marks_them(run_bag, tmp_path, capsys):
+    path, _mcap_file, original = run_bag
+    index = chunk_indexes(original)[1]
+    crc_field = index.chunk_start_offset + 9 + 24                     # the CRC itself: the data is intact
+    damaged = damaged_copy(run_bag, tmp_path, {crc_field: 0x01})
+    out_dir = tmp_path / 'recovered'
+    code, _out, err = run_tool('sm_bag_recover', [str(damaged), '--output', str(out_dir), '--force'], capsys)
+    assert code == 0 and 'messages lost' in err and '--keep-unverified' in err
+    without = sum(rosbags_counts(out_dir).values())
+    code, out, err = run_tool('sm_bag_recover', [str(damaged), '--output', str(out_dir), '--force',
+                                                 '--keep-unverified'], capsys)
+    assert code == 0 and 'kept unverified' in err
+    assert rosbags_counts(out_dir) == rosbags_counts(path) and sum(rosbags_counts(out_dir).values()) > without
+    meta = dict(bag.iter_metadata(out_dir))['sm_bag_recover']
+    assert f'chunk at byte {index.chunk_start_offset}' in meta['unverified']

@@ -10,8 +10,11 @@ footer, the ``rosbag2`` metadata record and metadata.yaml. It adds a ``sm_bag_re
 record saying what was damaged. The source is only read.
 
 It works on records, not on decoded messages: it copies the messages' bytes as they are and must
-step over a bad chunk, which mcap's indexed reader cannot. A chunk that fails its CRC is never
-copied (the new bag's CRCs would make altered data look intact).
+step over a bad chunk, which mcap's indexed reader cannot. Every message of every intact chunk is
+written; a chunk that fails its CRC is reported (byte offset, topics, messages lost) and left out,
+since the new bag's CRCs would make altered data look intact. With ``keep_unverified`` its
+messages are kept as far as each record's framing is intact, and the ``sm_bag_recover`` metadata
+record lists them under ``unverified``.
 """
 
 import contextlib
@@ -55,9 +58,10 @@ class Recovery:
         self.counts: Dict[str, int] = {}      # topic -> messages recovered (also 0)
         self.metadata_names: List[str] = []
         self.skipped_attachments = 0
+        self.keep_unverified = False  #: messages of chunks failing their CRC kept where framed
         self.converted_from = ''      #: storage of a source rewritten as MCAP ('' for MCAP)
         self.notes: List[str] = []      #: what was read around (metadata.yaml, lost channels)
-        self.warnings: List[str] = []   #: what --ignore-crc let through
+        self.warnings: List[str] = []   #: what was lost, one line (empty: nothing)
 
     @property
     def message_count(self) -> int:
@@ -156,11 +160,11 @@ class _Channels:
         self.announced: Dict[int, dict] = {}    # channel id -> its sm_record.channel metadata record
 
 
-def _collect(file: Path, result: FileResult, known: _Channels):
+def _collect(file: Path, result: FileResult, known: _Channels, salvage: bool = False):
     """Pass 1: every record of ``file``; checks it is a ROS 2 bag, counts the messages."""
     from mcap import records as r
 
-    for record in scan_mcap(file, result.report):
+    for record in scan_mcap(file, result.report, salvage=salvage):
         if isinstance(record, r.Header):
             if record.profile != PROFILE:
                 raise NotRos2BagError(f'{file} has MCAP profile {record.profile!r}, not '
@@ -284,12 +288,12 @@ def _match_orphans(known: _Channels, topics: dict, metadata: Optional[dict], not
                      f'with the type {source} gives, ' + type_name)
 
 
-def _write_messages(file: Path, known: _Channels, limit: int, on_message, on_other):
+def _write_messages(file: Path, known: _Channels, limit: int, on_message, on_other, salvage: bool = False):
     """Pass 2: hand on the messages (at most ``limit``: the count of pass 1) and other records."""
     from mcap import records as r
 
     written = 0
-    for record in scan_mcap(file, ScanReport(file)):
+    for record in scan_mcap(file, ScanReport(file), salvage=salvage):
         if isinstance(record, r.Message):
             if written >= limit:
                 return
@@ -314,16 +318,39 @@ def _bag_files(source: Path, notes: List[str]) -> BagSource:
         return BagSource(source, sorted(source.glob('*.mcap')), MCAP_STORAGE, '', '', None, None)
 
 
-def recover(source, output=None, force: bool = False, ignore_crc: bool = False) -> Recovery:
+def lost_line(recovery: Recovery) -> str:
+    """One line: what the damaged chunks cost (empty if no message was lost)."""
+    lost = [(f.report, p) for f in recovery.files for p in f.report.corrupt if p.lost]
+    if not lost:
+        return ''
+    dropped = [p for _, p in lost if not p.unverified]
+    known = sum(p.messages for p in dropped if p.messages is not None)
+    total = f'{known}{"+" if any(p.messages is None for p in dropped) else ""}'
+    unverified = sum(p.unverified for _, p in lost)
+    parts = []
+    for report, p in lost:
+        topics = ', '.join(report.topics_of(p)) or 'topics unknown'
+        n = (f'{p.unverified} messages kept unverified' if p.unverified else
+             f'{p.messages} messages lost' if p.messages is not None else 'its messages lost')
+        parts.append(f'byte {p.offset} ({topics}; {n})')
+    kept = f', {unverified} kept unverified' if unverified else ''
+    return (f'{len(lost)} damaged chunk(s), {total} messages lost{kept}: ' + '; '.join(parts)
+            + ('' if unverified or recovery.keep_unverified else ' (--keep-unverified keeps the records whose '
+               'framing is intact)'))
+
+
+def recover(source, output=None, force: bool = False, ignore_crc: bool = False,
+            keep_unverified: bool = False) -> Recovery:
     """Write the readable part of bag ``source`` as a complete bag ``output``.
 
     :param source: bag directory or .mcap file (a damaged one, typically)
     :param output: bag directory to create; default :func:`default_output`
     :param force: replace an existing output bag (only its .mcap files and metadata.yaml)
-    :param ignore_crc: write the bag also when a chunk with intact records after it fails its CRC
-        (its messages are left out); without it that is a :class:`CorruptBagError`
-    :raises BagError: nothing recoverable (missing, empty, not MCAP, not a ROS 2 bag), damaged
-        content (without ``ignore_crc``), or the output cannot be written
+    :param ignore_crc: accepted for the other tools' sake; a chunk failing its CRC never stops recovery
+    :param keep_unverified: keep the messages of a chunk that fails its CRC where each record's framing
+        is intact (marked in the output's ``sm_bag_recover`` metadata record)
+    :raises BagError: nothing recoverable (missing, empty, not MCAP, not a ROS 2 bag), or the output
+        cannot be written
     """
     from mcap import records as r
 
@@ -336,6 +363,7 @@ def recover(source, output=None, force: bool = False, ignore_crc: bool = False) 
     files = bag.files
     recovery = Recovery(source, output)
     recovery.notes = notes
+    recovery.keep_unverified = keep_unverified
 
     # Pass 1: read everything, check it is a ROS 2 bag, before touching the output.
     topics: Dict[str, TopicInfo] = {}
@@ -343,7 +371,7 @@ def recover(source, output=None, force: bool = False, ignore_crc: bool = False) 
     for file in files:
         result = FileResult(ScanReport(file))
         known = _Channels()
-        _collect(file, result, known)
+        _collect(file, result, known, keep_unverified)
         if result.report.end_offset <= len(MCAP_MAGIC) and not result.messages:
             raise CorruptBagError(f'{file}: nothing to recover '
                                   f'({result.report.damage or "no record"} '
@@ -353,14 +381,9 @@ def recover(source, output=None, force: bool = False, ignore_crc: bool = False) 
         channels.append(known)
     for file, known, result in zip(files, channels, recovery.files):
         _match_orphans(known, topics, bag.metadata, notes, file, result.report)
-    lost = [(f.report, p) for f in recovery.files for p in f.report.corrupt if p.lost]
-    if lost:
-        line = '; '.join(report.describe(p) for report, p in lost[:3]) + \
-            (f' (and {len(lost) - 3} more)' if len(lost) > 3 else '')
-        if not ignore_crc:
-            raise CorruptBagError(f'{line}; its messages would not be recovered: --ignore-crc '
-                                  'writes the bag without them')
-        recovery.warnings.append(f'{line}; written without its messages (--ignore-crc)')
+    line = lost_line(recovery)
+    if line:
+        recovery.warnings.append(line)
 
     _prepare_output(output, files, force)
     info = _source_info(source)
@@ -396,7 +419,7 @@ def recover(source, output=None, force: bool = False, ignore_crc: bool = False) 
         # Pass 2: write what pass 1 counted (a file still growing is cut at the same place).
         for index, (file, first, known) in enumerate(zip(files, recovery.files, channels)):
             before = recovery.message_count
-            _write_messages(file, known, first.messages, on_message, on_other)
+            _write_messages(file, known, first.messages, on_message, on_other, keep_unverified)
             first.messages = recovery.message_count - before
         for topic in topics:
             if not writer.has_topic(topic):
@@ -407,6 +430,10 @@ def recover(source, output=None, force: bool = False, ignore_crc: bool = False) 
             'damage': '; '.join(f.report.describe(p) for f in recovery.files
                                 for p in f.report.problems),
             'messages': str(recovery.message_count),
+            'lost': line,
+            'unverified': '; '.join(f'{f.report.path}: chunk at byte {p.offset}: {p.unverified} messages kept '
+                                    'although its CRC fails' for f in recovery.files for p in f.report.problems
+                                    if p.unverified),
         })
         writer.close()
     return recovery

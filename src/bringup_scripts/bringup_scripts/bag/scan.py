@@ -41,6 +41,8 @@ class ScanProblem(NamedTuple):
     channel_ids: FrozenSet[int]  #: channels with messages in it, as far as the file tells
     lost: bool                  #: its messages are not read (False: damage outside the content)
     crash: bool = False         #: the file's tail, as a crash or a power loss leaves it
+    messages: Optional[int] = None  #: messages in it, from the message indexes (None: unknown)
+    unverified: int = 0         #: messages read from it although its CRC fails (``salvage``)
 
 
 class ScanReport:
@@ -79,9 +81,10 @@ class ScanReport:
         return sorted({self.topics.get(c, f'channel {c}') for c in problem.channel_ids})
 
     def describe(self, problem: ScanProblem) -> str:
-        """``file: what; topics in it: /a, /b`` on one line."""
+        """``file: what; topics in it: /a, /b; N messages in it`` on one line."""
         topics = self.topics_of(problem)
         where = f'; topics in it: {", ".join(topics)}' if topics else ''
+        where += f'; {problem.messages} messages in it' if problem.messages is not None else ''
         return f'{self.path}: {problem.what}{where}'
 
 
@@ -271,7 +274,8 @@ def _next_chunk(mm, start: int, limit: int) -> Optional[_Chunk]:
         pos += 1
 
 
-def scan_mcap(path, report: Optional[ScanReport] = None, records: bool = True) -> Iterator[object]:
+def scan_mcap(path, report: Optional[ScanReport] = None, records: bool = True,
+              salvage: bool = False) -> Iterator[object]:
     """Yield the records of an MCAP file in file order, reading around any damage.
 
     Yields mcap ``Header``, ``Schema``, ``Channel``, ``Message``, ``Metadata`` and ``Attachment``
@@ -281,6 +285,8 @@ def scan_mcap(path, report: Optional[ScanReport] = None, records: bool = True) -
 
     :param records: False: check only (chunks are CRC-checked, not broken into records; nothing
         but the problems is reported)
+    :param salvage: also yield the messages of a chunk that fails its CRC, as far as its records'
+        framing is intact (their bytes may be wrong: the problem counts them as ``unverified``)
     :raises BagError: missing, empty, unreadable or not MCAP (opening magic)
     """
     path = Path(path)
@@ -293,15 +299,28 @@ def scan_mcap(path, report: Optional[ScanReport] = None, records: bool = True) -
     with f:
         size = report.size = os.fstat(f.fileno()).st_size
         with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-            yield from _walk(mm, size, report, records)
+            yield from _walk(mm, size, report, records, salvage)
 
 
-def _walk(mm, size: int, report: ScanReport, records: bool):
+def _salvaged(mm, chunk: _Chunk) -> list:
+    """The messages of a chunk whose CRC fails, up to the first record whose framing breaks."""
+    from mcap import records as r
+    try:
+        data = _chunk_content(mm, chunk._replace(uncompressed_crc=0))
+    except _SizeMismatch as exc:
+        data = _chunk_content(mm, chunk._replace(uncompressed_crc=0, uncompressed_size=exc.size))
+    except CorruptBagError:
+        return []
+    return [m for m in _inner_records(data, strict=False) if isinstance(m, r.Message)]
+
+
+def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = False):
     from mcap import records as r
 
     report.end_offset = len(MCAP_MAGIC)
     seen: Dict[int, _Chunk] = {}        # offset -> chunk whose content was read (or skipped)
     index_channels: Dict[int, set] = {}  # chunk offset -> channels of the message indexes after it
+    index_counts: Dict[int, int] = {}   # chunk offset -> messages its message indexes list
     chunk_indexes: list = []
     state = {'last_chunk': None, 'data_end': None, 'good_end': len(MCAP_MAGIC)}
 
@@ -337,8 +356,13 @@ def _walk(mm, size: int, report: ScanReport, records: bool):
             report.bad_chunks += 1
             raw = bytes(mm[chunk.data_offset:chunk.end]) if chunk.compression == '' else b''
             index_channels.setdefault(chunk.offset, set()).update(_channels_in(raw))
-            report.problem(chunk.offset, f'chunk at byte {chunk.offset}: {exc}', lost=True)
-            return []
+            kept = _salvaged(mm, chunk) if salvage and records else []
+            what = f'chunk at byte {chunk.offset}: {exc}'
+            if kept:
+                what += f'; {len(kept)} messages with intact framing kept unverified (--keep-unverified)'
+            report.problem(chunk.offset, what, lost=True)
+            report.problems[-1] = report.problems[-1]._replace(unverified=len(kept))
+            return kept
         state['good_end'] = chunk.end
         if note:
             report.problem(chunk.offset, f'chunk at byte {chunk.offset}: {note}; its content '
@@ -434,6 +458,7 @@ def _walk(mm, size: int, report: ScanReport, records: bool):
             if isinstance(record, r.MessageIndex):
                 if state['last_chunk'] is not None:
                     index_channels.setdefault(state['last_chunk'], set()).add(record.channel_id)
+                    index_counts[state['last_chunk']] = index_counts.get(state['last_chunk'], 0) + len(record.records)
             elif isinstance(record, r.ChunkIndex):
                 if summary:
                     chunk_indexes.append(record)
@@ -519,7 +544,9 @@ def _walk(mm, size: int, report: ScanReport, records: bool):
     for i, p in enumerate(report.problems):
         channels = index_channels.get(p.offset)
         if channels:
-            report.problems[i] = p._replace(channel_ids=frozenset(p.channel_ids | channels))
+            p = report.problems[i] = p._replace(channel_ids=frozenset(p.channel_ids | channels))
+        if p.lost and p.offset in index_counts:
+            report.problems[i] = p._replace(messages=index_counts[p.offset])
 
 
 class IntegrityProblem(NamedTuple):

@@ -2,13 +2,14 @@
 
 Usage::
 
-    sm_bag_recover BAG [--output OUT] [--force] [--ignore-crc]
+    sm_bag_recover BAG [--output OUT] [--force] [--keep-unverified]
 
 BAG is a bag directory or a .mcap file; OUT defaults to ``<BAG>_recovered`` beside it (for a
 file ``x.mcap``: ``x_recovered``). The work is :func:`bringup_scripts.bag.recover`. Exit 0 when a
-bag was written (damaged or not), 1 with one ``error:`` line when nothing could be recovered
-or when a chunk with intact records after it fails its CRC (``--ignore-crc`` writes the bag
-without that chunk's messages, with a ``warning:`` line), 2 for bad arguments.
+bag was written (damaged or not; a chunk failing its CRC is left out and one ``warning:`` line
+says what was lost: each damaged chunk's byte offset, topics and message count), 1 with one
+``error:`` line when nothing could be recovered or the output cannot be written, 2 for bad
+arguments.
 """
 
 import argparse
@@ -27,20 +28,22 @@ def build_parser():
                     'and mcap open. Reads around damaged records and keeps every intact '
                     'message; reports the messages recovered per topic and every damaged '
                     'record. The source is only read.',
-        epilog='Exit status: 0 a bag was written, 1 nothing could be recovered, a chunk failed '
-               'its CRC check (see --ignore-crc) or the output cannot be written, 2 bad '
-               'arguments.')
+        epilog='Exit status: 0 a bag was written (what damaged chunks lost: one warning line), '
+               '1 nothing could be recovered or the output cannot be written, 2 bad arguments.')
     parser.add_argument('bag', metavar='BAG', help='bag directory or .mcap file')
     parser.add_argument('--output', '-o', metavar='OUT',
                         help='bag directory to write (default: BAG_recovered beside BAG)')
     parser.add_argument('--force', '-f', action='store_true',
                         help='replace OUT if it exists (only its .mcap files and metadata.yaml '
                              'are removed)')
+    parser.add_argument('--keep-unverified', action='store_true',
+                        help='keep the messages of a chunk that fails its CRC check where each '
+                             'record\'s framing is intact (their bytes may be wrong; the output\'s '
+                             'sm_bag_recover metadata record lists them under "unverified"). '
+                             'Without it such a chunk is left out')
     parser.add_argument('--ignore-crc', action='store_true',
-                        help='write the bag also when a chunk in the middle of the file fails its '
-                             'CRC check (a flipped bit, a bad disk): that chunk\'s messages are '
-                             'left out, with a warning. Without it such a bag is refused (the end '
-                             'of a file a crash left is always recovered)')
+                        help='accepted as by sm_analyze and sm_replay; recovery never stops at a '
+                             'CRC mismatch')
     return parser
 
 
@@ -48,7 +51,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     try:
         recovery = bag.recover(args.bag, args.output, force=args.force,
-                               ignore_crc=args.ignore_crc)
+                               keep_unverified=args.keep_unverified)
     except bag.BagError as exc:
         print(f'{PROG}: error: {" ".join(str(exc).split())}', file=sys.stderr)
         return 1
