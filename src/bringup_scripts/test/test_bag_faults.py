@@ -177,19 +177,16 @@ def test_recover_zero_filled_tail_and_bad_chunk(tmp_path):
         three = bag.read_bag(tmp_path / 'three.mcap', allow_truncated=True)['/joint_states']
         assert seq == list(range(len(three))) and len(seq) > 10
 
-    # One byte flipped inside a middle chunk's data: refused, or with ignore_crc that chunk only
-    # is skipped (CRC).
+    # One byte flipped inside a middle chunk's data: that chunk only is left out (CRC), and said.
     bad = bytearray(data)
     bad[offsets[2] + 9 + 60] ^= 0xFF
     flipped = tmp_path / 'flipped.mcap'
     flipped.write_bytes(bytes(bad))
-    with pytest.raises(bag.CorruptBagError, match=f'chunk at byte {offsets[2]}: CRC mismatch.*/joint_states.*--ignore-crc'):
-        bag.recover(flipped, tmp_path / 'f_out')
-    assert not (tmp_path / 'f_out').exists()
-    result = bag.recover(flipped, tmp_path / 'f_out', ignore_crc=True)
+    result = bag.recover(flipped, tmp_path / 'f_out')
     report = result.files[0].report
     assert report.bad_chunks == 1 and report.damage_offset == offsets[2]
-    assert 'CRC mismatch' in report.damage and result.warnings
+    assert 'CRC mismatch' in report.damage and len(result.warnings) == 1
+    assert f'byte {offsets[2]} (/joint_states' in result.warnings[0] and 'messages lost' in result.warnings[0]
     seq = sequence(bag.read_bag(tmp_path / 'f_out')['/joint_states'])
     assert seq == sorted(seq) and len(set(seq)) == len(seq)
     assert 0 < 200 - len(seq) <= 40 and seq[-1] == 199
