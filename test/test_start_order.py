@@ -34,6 +34,9 @@ from dropin_helpers import START_TIMEOUT, start_processes  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NODES = ('puma_sim', 'kinematic_controller', 'sm_speed_supervisor')
+OUTPUTS = {'puma_sim': ('joint_states', 'ee_pose', 'robot_markers', '/clock'),
+           'kinematic_controller': ('joint_speed_desired', 'joint_speed_saturated', 'controller_state', 'reference_markers'),
+           'sm_speed_supervisor': ('path_speed', 'supervisor_state')}
 ORDERS = list(itertools.permutations(NODES))
 #: Three orders that cover every node started first and last; the other three are in the slow tier.
 QUICK = [('puma_sim', 'kinematic_controller', 'sm_speed_supervisor'),
@@ -73,7 +76,9 @@ OBSERVER = textwrap.dedent('''
 def node_argv(name):
     module = {'puma_sim': 'puma_sim.node', 'kinematic_controller': 'kinematic_controller.node',
               'sm_speed_supervisor': 'sm_speed_supervisor.node'}[name]
-    barrier = ', '.join(f'"{entry}"' for entry in start_barrier(paper_case('regular', 4)))
+    # Each node's own outputs: the simulator holds sample 0 for the graph counts of every entry it gets.
+    entries = [e for e in start_barrier(paper_case('regular', 4)) if e.rpartition(':')[0] in OUTPUTS[name]]
+    barrier = ', '.join(f'"{entry}"' for entry in entries)
     argv = [PY, '-m', module, '--ros-args', '--params-file', os.path.join(ROOT, 'src', name, 'config', 'regular.yaml'),
             '-p', f'start_barrier:=[{barrier}]']
     if name == 'puma_sim':

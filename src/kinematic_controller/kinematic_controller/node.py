@@ -225,7 +225,7 @@ class KinematicControllerNode(Node):
         supervisor = [('supervisor', self.speed_sub.topic_name)] if self.use_topic else []
         self.start_hold = None if self.mode == 'realtime' else ros_io.start_hold(
             self, [(self.desired_pub, supervisor), (self.saturated_pub, [simulator] + supervisor),
-                   (self.state_pub, [])], barrier=parse_barrier(p['start_barrier']))
+                   (self.state_pub, []), (self.marker_pub, [])], barrier=parse_barrier(p['start_barrier']))
         self.schedule = LockstepSchedule(self.use_topic, self.constant_speed)  # lockstep
         self.latest_state = None        # realtime
         self.latest_speed = 0.0         # realtime / sample 0

@@ -179,8 +179,13 @@ class PumaSimNode(Node):
             # any, has settled already) (docs/startup.md).
             self.start_hold = ros_io.start_hold(self, [
                 (self.state_pub, [('controller', self.command_sub.topic_name)]), (self.clock_pub, []),
-                (self.pose_pub, [])], settle_time=0.0 if self.barrier else self.settle_time, barrier=self.barrier)
+                (self.pose_pub, []), (self.marker_pub, [])],
+                settle_time=0.0 if self.barrier else self.settle_time, barrier=self.barrier)
+            # The barrier's entries for our own outputs are the writers' (start_hold); the others are graph counts.
+            own = {pub.topic_name for pub in (self.state_pub, self.clock_pub, self.pose_pub, self.marker_pub)}
+            self.graph_barrier = [(t, n) for t, n in self.barrier if self.resolve_topic_name(t) not in own]
             self.barrier_since = None
+            self.barrier_logged = False
             self.barrier_timer = self.create_timer(0.02, self.check_barrier, clock=self.steady)
             self.create_timer(min(0.1, p['lockstep_stale_timeout'] / 4.0), self.check_lockstep_stale,
                               clock=self.steady)
@@ -232,8 +237,11 @@ class PumaSimNode(Node):
 
     # lock-step -------------------------------------------------------------------------------
     def check_barrier(self):
-        missing = [f'{t} ({self.count_subscribers(t)}/{n})' for t, n in self.barrier if self.count_subscribers(t) < n]
+        missing = [f'{t} ({self.count_subscribers(t)}/{n})' for t, n in self.graph_barrier if self.count_subscribers(t) < n]
         if missing:
+            if not self.barrier_logged:
+                self.barrier_logged = True
+                self.get_logger().info('start: holding sample 0 for start_barrier: ' + ', '.join(missing))
             self.barrier_since = None
             return
         if self.barrier_since is None:

@@ -307,8 +307,8 @@ def writer_qos(mode):
 def start_barrier_param():
     """The ``start_barrier`` parameter every lock-step node declares (one spec)."""
     return Param('start_barrier', [''], "lockstep: 'topic:N' entries: the first message on this node's output "
-                 'topic waits until its writer has matched N subscribers (entries for other topics are ignored; '
-                 'the simulator also holds sample 0 until each listed topic has N subscribers in the graph)',
+                 'topic waits until its writer has matched N subscribers (the simulator holds sample 0 until the '
+                 "other entries' topics have N subscribers in the graph; the other nodes ignore them)",
                  read_only=True)
 
 

@@ -81,14 +81,14 @@ class OutputGate:
         """'' if the first message may go out, else what is missing (one clause)."""
         if len(view.role_publishers) != len(self.roles):
             raise ValueError(f'{self.topic}: {len(self.roles)} roles, {len(view.role_publishers)} publisher lists')
-        if view.matched < self.expected:
-            return f'{self.topic} waits for {self.expected} matched subscribers ({view.matched}/{self.expected}, start_barrier)'
         subscribers = set(view.subscribers)
         missing = [] if waive_roles else [role for role, publishers in zip(self.roles, view.role_publishers)
                                           if not subscribers.intersection(publishers)]
         if missing:
             return f'{self.topic} waits for ' + ' and '.join(
                 f'the {r.name} (a subscriber that publishes {r.publishes})' for r in missing)
+        if view.matched < self.expected:
+            return f'{self.topic} waits for {self.expected} matched subscribers ({view.matched}/{self.expected}, start_barrier)'
         if view.matched < len(view.subscribers):
             return f'{self.topic} waits for its subscribers to match ({view.matched}/{len(view.subscribers)})'
         return ''
