@@ -121,7 +121,7 @@ class Listener:
         self.executor.add_node(self.node)
         self.messages = {}     # topic -> [msg]
         self.now_at = {}       # topic -> [node clock ns when each message arrived]
-        self.arrival = {}      # topic -> [monotonic s]
+        self.sent_at = {}      # topic -> [the publisher's source timestamp, ns (its wall clock when it published)]
         self.matched = {}
 
     def subscribe(self, topic, msg_type, qos=None, then=None):
@@ -129,13 +129,13 @@ class Listener:
         from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
         qos = qos or QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                                 durability=DurabilityPolicy.VOLATILE)
-        self.messages[topic], self.now_at[topic], self.arrival[topic] = [], [], []
+        self.messages[topic], self.now_at[topic], self.sent_at[topic] = [], [], []
         self.matched[topic] = 0
 
-        def on_message(msg):
+        def on_message(msg, info):
             self.messages[topic].append(msg)
+            self.sent_at[topic].append(info['source_timestamp'])
             self.now_at[topic].append(self.node.get_clock().now().nanoseconds)
-            self.arrival[topic].append(time.monotonic())
             if then is not None:
                 then(msg)
 
@@ -144,12 +144,21 @@ class Listener:
         self.node.create_subscription(msg_type, topic, on_message, qos,
                                       event_callbacks=SubscriptionEventCallbacks(matched=on_matched))
 
+    def received(self):
+        """How many messages arrived so far, on every topic: the progress the waits follow."""
+        return sum(len(m) for m in self.messages.values())
+
     def spin_until(self, predicate, timeout, what, proc=None):
+        """Spin until ``predicate()``; fail after ``timeout`` s WITHOUT PROGRESS (no message arrived), so a
+        slow but advancing run (e.g. thousands of replies on a loaded machine) is never cut off by a total."""
+        seen = self.received()
         deadline = time.monotonic() + timeout
         while not predicate():
-            if time.monotonic() > deadline:
+            if self.received() != seen:
+                seen, deadline = self.received(), time.monotonic() + timeout
+            elif time.monotonic() > deadline:
                 extra = f'\nprocess output:\n{proc.output}' if proc is not None else ''
-                pytest.fail(f'timed out after {timeout} s waiting for {what}{extra}')
+                pytest.fail(f'no progress for {timeout} s waiting for {what} ({self.received()} messages){extra}')
             self.executor.spin_once(timeout_sec=0.02)
 
     def spin_for(self, seconds):
@@ -157,9 +166,19 @@ class Listener:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.02)
 
-    def spin_until_exit(self, proc, timeout=START_TIMEOUT + 60):
+    def spin_until_quiet(self, quiet=0.5):
+        """Spin until no message has arrived for ``quiet`` s: what is in flight is taken. (sm_replay waits for
+        reliable readers' acknowledgements before it exits, so their messages are already here; the quiet
+        period restarts with every arrival, it never cuts a delivery short.)"""
+        seen, until = self.received(), time.monotonic() + quiet
+        while time.monotonic() < until:
+            self.executor.spin_once(timeout_sec=0.02)
+            if self.received() != seen:
+                seen, until = self.received(), time.monotonic() + quiet
+
+    def spin_until_exit(self, proc, timeout=START_TIMEOUT):
         self.spin_until(lambda: proc.proc.poll() is not None, timeout, 'sm_replay to finish', proc)
-        self.spin_for(0.3)  # what is still in flight
+        self.spin_until_quiet()
         return proc.proc.returncode
 
     def close(self):
@@ -417,9 +436,11 @@ def test_clock_drives_a_sim_time_node(tmp_path, procs, listener_factory):
     assert now[-1] - now[0] > NS // 2
     assert lst.node.get_clock().now().nanoseconds == end
     clocks = lst.messages['/clock']
-    assert len(clocks) > 50   # 1.4 s at 100 Hz
     stamps = [c.clock.sec * NS + c.clock.nanosec for c in clocks]
     assert stamps == sorted(stamps) and stamps[0] == T0_NS and stamps[-1] == end
+    # --clock ticks between the messages too (not a count per second: that is the machine's speed).
+    between = set(stamps) - {T0_NS + i * 100_000_000 for i in range(15)}
+    assert between and all(T0_NS < t < end for t in between), stamps
 
 
 def test_rate_scales_the_wall_time(tmp_path, procs, listener_factory):
@@ -428,17 +449,23 @@ def test_rate_scales_the_wall_time(tmp_path, procs, listener_factory):
     bag_dir = string_bag(tmp_path / 'timed', topics=('/a',), n=21, period_ns=100_000_000)   # 2 s of bag
     lst = listener_factory(DOMAIN_OPTIONS)
     lst.subscribe('/a', String)
-    spans = {}
+    spans, gaps = {}, {}
     for rate in (4.0, 1.0):
-        lst.arrival['/a'].clear()
+        lst.sent_at['/a'].clear()
         lst.messages['/a'].clear()
         rep = procs('replay', replay_argv(bag_dir, '--rate', rate, '--wait-for-subscribers', 1), DOMAIN_OPTIONS)
         assert lst.spin_until_exit(rep) == 0, rep.output
         assert len(lst.messages['/a']) == 21
-        spans[rate] = lst.arrival['/a'][-1] - lst.arrival['/a'][0]
-    # Never early (the schedule is a lower bound); loose upper bounds: not a timing test.
-    assert spans[4.0] > 0.4 and spans[1.0] > 1.8
-    assert spans[4.0] < 0.6 * spans[1.0]
+        # Judged by the publisher's own clock (each message's source timestamp), not by arrival here: the
+        # transport's delays and this process's scheduling are not part of sm_replay's schedule.
+        sent = [t / NS for t in lst.sent_at['/a']]
+        spans[rate] = sent[-1] - sent[0]
+        gaps[rate] = sorted(b - a for a, b in zip(sent, sent[1:]))[len(sent) // 2]   # the median gap
+    # Never early: the schedule is a lower bound on any machine (a slow one only publishes later).
+    assert spans[4.0] >= 0.5 - 0.05 and spans[1.0] >= 2.0 - 0.05, spans
+    # Faster by the rate: the median gap is the bag's 100 ms / rate. A late message stretches one gap and
+    # shortens the next, so the median stays; no bound on how late a message may be (not a timing test).
+    assert gaps[4.0] < 0.5 * gaps[1.0], gaps
 
 
 def test_loop_repeats_until_sigint(tmp_path, procs, listener_factory):
@@ -479,7 +506,7 @@ def test_start_paused_step_and_resume_from_a_pipe(tmp_path, procs, listener_fact
     rep = procs('replay', replay_argv(bag_dir, '--start-paused', '--control', 'stdin', '--wait-for-subscribers', 1),
                 DOMAIN_OPTIONS, stdin='pipe')
     lst.spin_until(lambda: lst.matched['/a'] >= 1, START_TIMEOUT, 'sm_replay\'s publisher', rep)
-    lst.spin_for(1.0)
+    lst.spin_for(1.0)                                     # (an absence: the longer, the stricter)
     assert texts(lst, '/a') == []                         # paused: nothing goes out
     rep.write(b's')
     lst.spin_until(lambda: len(lst.messages['/a']) >= 1, 20, 'one step', rep)
@@ -501,12 +528,10 @@ def test_signal_stops_cleanly(tmp_path, procs, listener_factory, sig):
     lst.subscribe('/a', String)
     rep = procs('replay', replay_argv(bag_dir, '--wait-for-subscribers', 1), DOMAIN_OPTIONS)
     lst.spin_until(lambda: len(lst.messages['/a']) >= 5, START_TIMEOUT, 'the first messages', rep)
-    started = time.monotonic()
     assert rep.stop(sig) == 0, rep.output
-    assert time.monotonic() - started < 10.0
-    lst.spin_for(0.5)
+    lst.spin_until_quiet()
     got = texts(lst, '/a')
-    assert 5 <= len(got) < 200
+    assert 5 <= len(got) < 200   # stopped by the signal, not by the end of the 10 s bag (how soon: not a timing test)
     assert got == [f'/a {i}' for i in range(len(got))]   # whole messages, in order, no gap
     assert 'Traceback' not in rep.output
     assert f'published {len(got)} messages' in rep.output
