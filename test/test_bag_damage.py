@@ -15,7 +15,6 @@ import random
 import shutil
 import struct
 import subprocess
-import time
 from pathlib import Path
 
 import pytest
@@ -342,14 +341,43 @@ def test_a_yaml_alias_bomb_is_refused_by_every_tool_in_under_a_second(run_bag, t
     for name, main in (('sm_analyze', analyze.main), ('sm_replay', replay.main), ('sm_info', info.main)):
         argv = tool_argv(name, damaged, tmp_path) if name != 'sm_info' else [str(damaged)]
         capsys.readouterr()
-        start = time.monotonic()
-        code = main(argv)
-        elapsed = time.monotonic() - start
+        code, calls = within_call_budget(main, argv)
         err = capsys.readouterr().err
-        assert code != 0 and elapsed < 1.0, (name, code, elapsed)
+        assert code != 0 and calls <= CALL_BUDGET, (name, code, calls)
         assert err.count('\n') == 1 and 'alias' in err, (name, err)
     # sm_bag_recover reads the .mcap instead (a garbage metadata.yaml is no reason to lose the data).
-    start = time.monotonic()
-    code, out, _err = run_tool('sm_bag_recover', tool_argv('sm_bag_recover', damaged, tmp_path), capsys)
+    result, calls = within_call_budget(run_tool, 'sm_bag_recover', tool_argv('sm_bag_recover', damaged, tmp_path),
+                                       capsys)
+    assert calls <= CALL_BUDGET, calls
+    code, out, _err = result
     assert code == 0 and 'aliases are not accepted' in out
-    assert time.monotonic() - start < 5.0
+
+
+#: The work a refusal may cost, in Python function calls (the same count on any machine; a time limit
+#: would fail a slow machine and pass a fast one that expands a little). Expanding the bomb is 9 ** 10
+#: (3.5e9) nodes, far beyond; reading the bag and printing one line is well below.
+CALL_BUDGET = 1_000_000
+
+
+def within_call_budget(function, *args):
+    """``(function(*args), calls)``; the profiler stops the call as soon as it makes more than CALL_BUDGET
+    Python calls (then ``calls`` says so), so a tool that expands the bomb fails at once instead of hanging."""
+    import sys
+    calls = 0
+
+    def count(_frame, event, _arg):
+        nonlocal calls
+        if event == 'call':
+            calls += 1
+            if calls > CALL_BUDGET:
+                sys.setprofile(None)
+                raise MemoryError(f'more than {CALL_BUDGET} Python calls: the aliases are being expanded')
+    sys.setprofile(count)
+    try:
+        return function(*args), calls
+    except MemoryError:
+        if calls <= CALL_BUDGET:
+            raise
+        return None, calls
+    finally:
+        sys.setprofile(None)
