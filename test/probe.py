@@ -47,11 +47,16 @@ class Probe:
         while time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=self.spin_timeout)
 
-    def wait_until(self, condition, timeout=30.0, what='condition'):
+    def wait_until(self, condition, timeout=30.0, what='condition', progress=None):
+        """Spin until ``condition()``; fail after ``timeout`` s, or with ``progress`` (a function) after ``timeout``
+        s in which ``progress()`` did not change: a slow run that advances is never cut off by a total."""
+        seen = progress() if progress else None
         deadline = time.monotonic() + timeout
         while not condition():
-            if time.monotonic() > deadline:
-                raise AssertionError(f'timed out after {timeout} s waiting for {what}')
+            if progress is not None and progress() != seen:
+                seen, deadline = progress(), time.monotonic() + timeout
+            elif time.monotonic() > deadline:
+                raise AssertionError(f'{"no progress" if progress else "timed out"} after {timeout} s waiting for {what}')
             self.executor.spin_once(timeout_sec=self.spin_timeout)
 
     def diagnostics(self, name_part):

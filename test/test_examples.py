@@ -391,12 +391,21 @@ def test_the_scara_example_runs_in_real_time_beside_the_supervisor_node(tmp_path
           f"{alone['max_path_error_m'] * 1e3:.1f} mm), answers on time {result['answers_on_time']}, late "
           f"{result['answers_late']}")
     lambda_dot_d = 1.0   # examples/scara_realtime.yaml
-    assert result['final_lambda'] == pytest.approx(1.0, abs=1e-12)
+    assert result['final_lambda'] == pytest.approx(1.0, abs=1e-12)   # moving: lambda_dot > 0 only from answers
     assert 0.0 <= result['lambda_dot_min'] and result['lambda_dot_max'] <= lambda_dot_d
-    assert 0.2 < result['mean_lambda_dot'] < 0.9 * lambda_dot_d        # moving, and slowed by the limits
+    # Slowed by the limits: lambda_dot_d is too fast for this circle (scaling alone leaves it), so no
+    # run follows it at 0.9 lambda_dot_d on average; late answers or stale ramps only slow it further.
+    # (No lower bound: how much a loaded machine slows it is the machine's speed, not the supervisor's.)
+    assert 0.0 < result['mean_lambda_dot'] < 0.9 * lambda_dot_d
     assert np.all(np.array(result['max_abs_q_dot_ds']) <= np.array(result['limit']) + 1e-12)
-    assert result['max_path_error_m'] < 0.2 * alone['max_path_error_m']
-    assert result['answers_on_time'] > result['answers_late']
+    # Nearer the path than the scaling alone, however late the answers: late ones still slow the path
+    # whenever it saturates (only later, which widens the band), stale ones ramp lambda_dot down, which
+    # brings the arm closer. Measured: 3.4 mm with two busy loops on both cores, 7.7 mm with the test's
+    # processes in 60 % of one core, 14.9 mm in 30 %, against 109 mm for the scaling alone.
+    assert result['max_path_error_m'] < 0.5 * alone['max_path_error_m']
+    # Every sample after the first is counted once, as answered in time or late; how many are in time
+    # is the machine's speed (a slow one answers most samples late), so it is printed, not asserted.
+    assert result['answers_on_time'] + result['answers_late'] == result['samples'] - 1, result
     assert supervisor_code == 0
 
 

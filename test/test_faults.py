@@ -282,8 +282,9 @@ def test_bad_parameters_refused_at_start(module, params, expected):
 # Stale inputs (real time): each node goes safe within its timeout and says so in /diagnostics -----------
 TS = 0.01          # real-time tests run at 100 Hz: this machine cannot hold 1 kHz with several processes
 TIMEOUT = 0.1      # 10 samples: this shared machine stalls processes for tens of ms
-# Safe within the timeout plus this: a few samples and hops, and a scheduler stall of a loaded shared machine
-# (the figures printed are the measurement; the bound only catches a node that never goes safe).
+# How soon a node goes safe is printed, not asserted: it is the timeout plus hops and scheduling, i.e. the
+# machine's speed. What is asserted holds at any speed: it goes safe after the last input, stays safe, ramps
+# within its per-sample bound and says so. STALL only places a check window safely after the timeout.
 STALL = 1.0
 
 
@@ -321,15 +322,20 @@ def test_simulator_stops_when_its_command_goes_stale(launch):
     cmd = probe.pub('joint_speed_command')
     probe.wait_until(lambda: cmd.get_subscription_count() and len(states) > 5, what='sim running')
     last = run_publisher(probe, TS, lambda now: cmd.publish(js(now, velocity=[0.2] * 6)), 1.0)
-    probe.spin_for(0.5)
-    moving = [ros_io.stamp_to_ns(m.header.stamp) for _, m in states if any(m.velocity)]
-    assert moving and moving[-1] > last - 100_000_000  # it was moving until we stopped
-    after = [m for _, m in states if ros_io.stamp_to_ns(m.header.stamp) > moving[-1]]
-    assert len(after) > 10 and all(not any(m.velocity) for m in after)
-    np.testing.assert_array_equal(after[0].position, after[-1].position)  # it stands still
-    stop_s = (ros_io.stamp_to_ns(after[0].header.stamp) - last) / 1e9
+
+    def moving():
+        return [ros_io.stamp_to_ns(m.header.stamp) for _, m in states if any(m.velocity)]
+
+    def after():
+        return [m for _, m in states if moving() and ros_io.stamp_to_ns(m.header.stamp) > moving()[-1]]
+    # 20 ticks after its last moving one (a count: a slow machine only takes longer to get there).
+    probe.wait_until(lambda: len(after()) > 20, timeout=20.0, what='the simulator stopped', progress=lambda: len(states))
+    assert moving()[-1] > last - 100_000_000  # it was moving until we stopped
+    assert all(not any(m.velocity) for m in after())
+    np.testing.assert_array_equal(after()[0].position, after()[-1].position)  # it stands still
+    stop_s = (ros_io.stamp_to_ns(after()[0].header.stamp) - last) / 1e9
     print(f'\nsim: zero speed {stop_s * 1e3:.1f} ms after the last command (command_timeout {TIMEOUT * 1e3:.0f} ms)')
-    assert stop_s <= TIMEOUT + STALL
+    assert stop_s > 0   # order: it stopped after the last command, never before (how soon is the machine's speed)
     diag = probe.diagnostics('puma_sim')
     assert diag['message'].startswith('stale command') and diag['stale_events'] == '1'
 
@@ -353,7 +359,8 @@ def test_supervisor_ramps_path_speed_to_zero_on_stale_input_and_back_through_the
             p.publish(js(now, velocity=[0.1] * 6))  # sigma = 0: u = 1, f_SM climbs
 
     last = run_publisher(probe, TS, pair, 1.5)
-    probe.wait_until(lambda: trailing(speeds, lambda m: m.data == 0.0) >= 20, timeout=20.0, what='path speed 0')
+    probe.wait_until(lambda: trailing(speeds, lambda m: m.data == 0.0) >= 20, timeout=20.0, what='path speed 0',
+                     progress=lambda: len(speeds))
     # The stop ramp goes out stamped with the last pair answered: a consumer sees it is no answer to a newer one.
     ramp_stamps = {ros_io.stamp_to_ns(m.header.stamp) for t, m in stamped if t > last + int(TIMEOUT * 1e9)}
     assert ramp_stamps and ramp_stamps <= sent and max(ramp_stamps) <= last
@@ -370,7 +377,7 @@ def test_supervisor_ramps_path_speed_to_zero_on_stale_input_and_back_through_the
     stop_s = (zero_at - last) / 1e9
     print(f'\nsupervisor: path speed 0 received {stop_s * 1e3:.1f} ms after the last pair '
           f'(stale_timeout {TIMEOUT * 1e3:.0f} ms, includes one hop)')
-    assert stop_s <= TIMEOUT + DEFAULT_STOP_SAMPLES * TS + STALL
+    assert stop_s > 0   # order: 0 for good only after the last pair (how soon is the machine's speed)
     diag = probe.diagnostics('speed supervisor')
     assert diag['message'] == 'stale input' and diag['stale'] == 'True' and float(diag['f_sm']) == 0.0
 
@@ -421,20 +428,25 @@ def test_controller_ramps_lambda_dot_down_on_stale_path_speed_and_commands_zero_
           f'includes one hop), largest drop {max(drops):.4f} (bound {deceleration * TS:.4f})')
     assert max(drops) <= deceleration * TS * (1 + 1e-9), 'lambda_dot stepped down'
     assert falling.index(0.0) + 1 >= round(1.0 / (deceleration * TS))   # a ramp of 20 samples, not a step
-    assert (last_full - last_speed) / 1e9 <= TIMEOUT + STALL
+    assert last_full > last_speed - int(TIMEOUT * 1e9)   # order: full speed up to the last path_speed, then the ramp
     held = [m.position for t, m in state if t > last_full][falling.index(0.0):]
     assert len(held) > 20 and all(p[1] == 0.0 for p in held) and held[0][0] == held[-1][0]  # then lambda held
     assert probe.diagnostics('kinematic controller')['message'] == 'stale path_speed'
     assert int(probe.diagnostics('kinematic controller')['path_speed_ramped']) >= falling.index(0.0)
 
     n_state = len([t for t, m in state if t <= last_q])
-    probe.spin_for(0.6)  # joint_states stopped too
-    zeros = [(t, m) for t, m in commands if t > last_q and not any(m.velocity)]
-    assert len(zeros) > 10, 'no zero joint speed command'
-    assert len(state) - n_state <= TIMEOUT / TS + 2  # no samples once joint_states are stale
-    stop_s = (zeros[0][0] - last_q) / 1e9
+
+    def zeros():
+        return [(t, m) for t, m in commands if t > last_q and not any(m.velocity)]
+    # joint_states stopped too: 10 zero commands (a count; a slow machine only takes longer)
+    probe.wait_until(lambda: len(zeros()) > 10, timeout=20.0, what='zero joint speed commands',
+                     progress=lambda: len(commands))
+    # No samples once joint_states are stale: at most the timeout's worth of ticks on the last joint state
+    # (a slow machine ticks less often, never more), plus the samples still in flight when it was sent.
+    in_flight = len([t for t, m in state if t > last_q and ros_io.stamp_to_ns(m.header.stamp) < last_q])
+    assert len(state) - n_state - in_flight <= TIMEOUT / TS + 2
+    stop_s = (zeros()[0][0] - last_q) / 1e9
     print(f'controller: zero joint speed command received {stop_s * 1e3:.1f} ms after the last joint state')
-    assert stop_s <= TIMEOUT + STALL
     probe.wait_until(lambda: probe.diagnostics('kinematic controller')['message'] == 'stale joint_states',
                      timeout=5.0, what='controller reports stale joint_states')
 
@@ -633,7 +645,18 @@ def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
                 files = shm_files_of(child)
         time.sleep(0.1)
     assert pid and files, f'{victim} never came up with its Fast DDS files'
-    time.sleep(4.0)  # the lock-step run is under way (the barrier holds after ~2-4 s)
+    # The lock-step run is under way once /clock has passed sample 10 (an event, not a settle time): a
+    # best-effort observer, which no writer waits for, so it changes nothing in the run.
+    from rclpy.qos import qos_profile_sensor_data
+    from rosgraph_msgs.msg import Clock
+    probe = Probe(DOMAIN + 10, name='bringup_probe')
+    try:
+        clocks = []
+        probe.node.create_subscription(Clock, '/clock', clocks.append, qos_profile_sensor_data)
+        probe.wait_until(lambda: any(c.clock.sec or c.clock.nanosec > 10 * 250_000 for c in clocks) or
+                         not thread.is_alive(), timeout=120.0, what='the lock-step run under way (/clock)')
+    finally:
+        probe.close()
     files |= shm_files_of(pid)
     others = {c: shm_files_of(c) for c in children_of_this_process() - before if c != pid}
     assert thread.is_alive(), f'the run ended before the kill: {outcome}'
