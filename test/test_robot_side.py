@@ -339,7 +339,7 @@ def test_sigint_ramps_the_path_speed_to_zero_before_the_supervisor_exits(launch)
     assert 'shutdown: path speed ramped to 0' in open(os.path.join(group.log_dir, 'sm_speed_supervisor.log')).read()
 
 
-def test_a_sample_time_four_times_off_is_reported_within_a_second(launch):
+def test_a_sample_time_four_times_off_is_reported_within_one_period_window(launch):
     group, probe = launch(4)
     diags = probe.sub('/diagnostics', DiagnosticArray)
     states = realtime_pair(group, probe, 4 * TS)
