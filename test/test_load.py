@@ -196,8 +196,8 @@ def test_lockstep_equals_batch_with_a_process_stopped_for_3_s(tmp_path, case, ta
             deadline = time.monotonic() + delay
             pid = None
             while proc.poll() is None and (pid is None or time.monotonic() < deadline):
-                pid = pid or find_child(proc.pid, target)
                 time.sleep(0.02)
+                pid = find_child(proc.pid, target)  # looked up afresh: a short-lived process may match early
             assert pid is not None and proc.poll() is None, f'{target} was not seen running ({case}, run {run})'
             os.kill(pid, signal.SIGSTOP)
             try:
