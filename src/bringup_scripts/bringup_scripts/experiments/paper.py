@@ -9,6 +9,7 @@ import dataclasses
 import json
 import math
 import os
+import signal
 import sys
 import time
 
@@ -276,7 +277,23 @@ def option_error(args):
     return None
 
 
+def _interrupt(signum, _frame):
+    raise KeyboardInterrupt(signum)
+
+
 def main(argv=None):
+    """sm_paper; SIGTERM is Ctrl-C: the run's processes are stopped (the bag closed) before it exits 130."""
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print('sm_paper: interrupted: the run\'s processes were stopped', file=sys.stderr)
+        return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv=None):
     args = parse_args(sys.argv[1:] if argv is None else argv)
     if args.decimation < 1 or (args.fifo is not None and not 1 <= args.fifo <= 99):
         print('sm_paper: error: --decimation must be >= 1 and --fifo in 1..99', file=sys.stderr)
