@@ -19,7 +19,8 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64
 
-from bringup_scripts.launcher.process import LaunchError, ProcessGroup, graph_environment, shm_files_in_use, shm_files_of
+from bringup_scripts.launcher.process import (LaunchError, ProcessGroup, child_pids, cmdline, graph_environment,
+                                              shm_files_in_use, shm_files_of)
 from sm_speed_supervisor import ros_io
 from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES
 
@@ -601,25 +602,6 @@ def test_kill_9_mid_run_the_others_hold_safe(launch, tmp_path, victim):
 
 
 # kill -9 in a lock-step run through bringup: a clear report, no hang, /dev/shm cleaned ----------------------
-def children_of_this_process():
-    pids = set()
-    for task in os.listdir('/proc/self/task'):
-        try:
-            with open(f'/proc/self/task/{task}/children') as f:
-                pids.update(int(p) for p in f.read().split())
-        except OSError:
-            pass
-    return pids
-
-
-def cmdline(pid):
-    try:
-        with open(f'/proc/{pid}/cmdline', 'rb') as f:
-            return f.read().replace(b'\0', b' ').decode()
-    except OSError:
-        return ''
-
-
 @pytest.mark.parametrize('victim', ['puma_sim', 'sm_speed_supervisor', 'kinematic_controller'])
 def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
     from bringup_scripts.experiments.graph import run_graph
@@ -633,13 +615,13 @@ def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
         except Exception as exc:  # noqa: BLE001 - the test inspects it
             outcome['error'] = exc
 
-    before = children_of_this_process()
+    before = child_pids()
     thread = threading.Thread(target=run, daemon=True)
     thread.start()
     deadline = time.monotonic() + 60.0
     pid, files = None, set()
     while time.monotonic() < deadline and not files:
-        for child in children_of_this_process() - before:
+        for child in child_pids() - before:
             if executable in cmdline(child):
                 pid = child
                 files = shm_files_of(child)
@@ -658,7 +640,7 @@ def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
     finally:
         probe.close()
     files |= shm_files_of(pid)
-    others = {c: shm_files_of(c) for c in children_of_this_process() - before if c != pid}
+    others = {c: shm_files_of(c) for c in child_pids() - before if c != pid}
     assert thread.is_alive(), f'the run ended before the kill: {outcome}'
     t_kill = time.monotonic()
     os.kill(pid, signal.SIGKILL)
@@ -670,8 +652,8 @@ def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
     text = str(error)
     print(text)
     assert victim in text and 'killed by SIGKILL' in text and 'aborted' in text and 'now stopped' in text
-    assert not (children_of_this_process() - before) or all(
-        not cmdline(c) for c in children_of_this_process() - before)  # nothing of the run is left running
+    assert not (child_pids() - before) or all(
+        not cmdline(c) for c in child_pids() - before)  # nothing of the run is left running
     in_use = shm_files_in_use()
     leftover = [f for f in files.union(*others.values()) if os.path.exists(f) and f not in in_use]
     assert not leftover, leftover

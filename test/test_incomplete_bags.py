@@ -22,7 +22,7 @@ from bringup_scripts.experiments.bag_analysis import EXIT_INCOMPLETE
 from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.launcher import domains
-from bringup_scripts.launcher.process import LaunchError
+from bringup_scripts.launcher.process import LaunchError, child_pids, cmdline
 from bringup_scripts.tools import analyze
 
 DOMAIN = domains.claim(2)
@@ -162,25 +162,6 @@ def test_a_missing_saturated_speed_is_the_command_the_simulator_applied(recorded
     assert '/joint_speed_saturated' not in result['incomplete_samples']['topics']
 
 
-def children_of_this_process():
-    pids = set()
-    for task in os.listdir('/proc/self/task'):
-        try:
-            with open(f'/proc/self/task/{task}/children') as f:
-                pids.update(int(p) for p in f.read().split())
-        except OSError:
-            pass
-    return pids
-
-
-def cmdline(pid):
-    try:
-        with open(f'/proc/{pid}/cmdline', 'rb') as f:
-            return f.read().replace(b'\0', b' ').decode()
-    except OSError:
-        return ''
-
-
 def test_a_stopped_controller_is_aborted_by_the_progress_watchdog(tmp_path):
     """SIGSTOP the controller once the bag shows samples: the run is aborted after the stall timeout,
     naming the controller's samples and the stopped process (no total time limit is involved)."""
@@ -193,14 +174,14 @@ def test_a_stopped_controller_is_aborted_by_the_progress_watchdog(tmp_path):
         except LaunchError as exc:
             outcome['error'] = exc
 
-    before = children_of_this_process()
+    before = child_pids()
     thread = threading.Thread(target=run, daemon=True)
     thread.start()
     progress = BagProgress(tmp_path / 'bags' / config.name, '/controller_state')
     while progress.poll() is None:
         assert thread.is_alive(), f'the run ended before any sample was recorded: {outcome}'
         time.sleep(0.1)
-    [pid] = [c for c in children_of_this_process() - before if '/lib/kinematic_controller/' in cmdline(c)]
+    [pid] = [c for c in child_pids() - before if '/lib/kinematic_controller/' in cmdline(c)]
     os.kill(pid, signal.SIGSTOP)
     thread.join(300.0)
     assert not thread.is_alive(), 'the watchdog never ended the stalled run'

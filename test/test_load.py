@@ -27,6 +27,7 @@ from bringup_scripts.experiments.bag_analysis import run_config, trace_from_bag
 from bringup_scripts.experiments.batch import run_batch
 from bringup_scripts.experiments.trace import FIELDS
 from bringup_scripts.launcher import domains
+from bringup_scripts.launcher.process import child_pids, cmdline
 
 pytestmark = pytest.mark.load
 
@@ -48,25 +49,15 @@ MARKER_DECIMATION = 20
 def descendants(pid):
     """PIDs of every process below ``pid`` (this test's own children only)."""
     out = []
-    try:
-        with open(f'/proc/{pid}/task/{pid}/children') as f:
-            children = [int(c) for c in f.read().split()]
-    except OSError:
-        return out
-    for child in children:
+    for child in child_pids(pid):
         out += [child] + descendants(child)
     return out
 
 
 def find_child(top, name):
-    """The descendant of ``top`` whose command line names ``name`` (its executable), or None."""
+    """The descendant of ``top`` whose executable (one of its first three arguments) is ``name``, or None."""
     for pid in descendants(top):
-        try:
-            with open(f'/proc/{pid}/cmdline', 'rb') as f:
-                argv = f.read().split(b'\0')
-        except OSError:
-            continue
-        if any(os.path.basename(a.decode(errors='replace')) == name for a in argv[:3]):
+        if any(os.path.basename(a) == name for a in cmdline(pid).split(' ')[:3]):
             return pid
     return None
 

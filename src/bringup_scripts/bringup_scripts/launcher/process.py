@@ -35,6 +35,31 @@ def cpu_seconds(pid):
     return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
 
 
+def child_pids(pid='self'):
+    """PIDs of the direct children of a process (all its threads'): /proc/PID/task/*/children."""
+    pids = set()
+    try:
+        tasks = os.listdir(f'/proc/{pid}/task')
+    except OSError:
+        return pids
+    for task in tasks:
+        try:
+            with open(f'/proc/{pid}/task/{task}/children') as f:
+                pids.update(int(p) for p in f.read().split())
+        except OSError:
+            pass
+    return pids
+
+
+def cmdline(pid):
+    """A process's command line, arguments joined by spaces ('' once it is gone)."""
+    try:
+        with open(f'/proc/{pid}/cmdline', 'rb') as f:
+            return f.read().replace(b'\0', b' ').decode(errors='replace')
+    except OSError:
+        return ''
+
+
 class LaunchError(RuntimeError):
     """A process of the graph failed; the message carries its name, exit code and stderr tail."""
 
