@@ -60,6 +60,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from bringup_scripts import bag
+from sm_speed_supervisor.dds_profile import use_fastdds_profile
 
 #: Seconds between flushes (chunk closed, written, fdatasync requested) while recording, wall
 #: time: what a SIGKILL can lose. Half a second keeps "at most the last second" with margin for a
@@ -456,6 +457,7 @@ def main(argv=None):
     created = recording = False
     code = 0
     try:
+        use_fastdds_profile()  # prompt repairs and acknowledgements (sm_speed_supervisor.dds_profile)
         rclpy.init(args=['sm_record'] + argv, context=context,
                    signal_handler_options=SignalHandlerOptions.NO)
         # Fail before creating the bag directory and announcing anything: the class to subscribe

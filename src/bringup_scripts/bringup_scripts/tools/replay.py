@@ -37,6 +37,7 @@ from typing import Dict, Iterator, List, NamedTuple, Optional, Sequence, Tuple
 
 from bringup_scripts import bag
 from bringup_scripts.tools import integrity
+from sm_speed_supervisor.dds_profile import use_fastdds_profile
 
 PROG = 'sm_replay'
 #: keep_last depth when the bag offers none that is valid (discovery reports depth 0).
@@ -879,10 +880,15 @@ class Player:
         if self.clock_pub is not None and self.last_time_ns is not None:
             self.publish_clock(self.last_time_ns)   # sim time ends at the last message
         deadline = time.monotonic() + FINAL_ACK_TIMEOUT
+        unacked = []
         for topic, publisher in self.publishers.items():
             if self.qos[topic].reliability == 'reliable' and self.sent_by_topic[topic]:
                 left = max(0.0, deadline - time.monotonic())
-                publisher.wait_for_all_acked(Duration(nanoseconds=int(left * _NS)))
+                if not publisher.wait_for_all_acked(Duration(nanoseconds=int(left * _NS))):
+                    unacked.append(publisher.topic_name)
+        if unacked:  # reported, never silent: a subscriber may not have everything
+            sys.stderr.write(f'{PROG}: warning: subscribers of {", ".join(unacked)} had not acknowledged the last '
+                             f'messages {FINAL_ACK_TIMEOUT:g} s after the end\n')
         if not self.args.quiet and not self.failed:
             if self._progress_shown and self.tty:
                 self.show_progress(time.monotonic())
@@ -1024,6 +1030,7 @@ def _run(ros_args, args, info, source, selection, controls, fail):
     previous = {s: signal.signal(s, request_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     old_wakeup = signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
     context = rclpy.Context()
+    use_fastdds_profile()  # prompt repairs and acknowledgements (sm_speed_supervisor.dds_profile)
     rclpy.init(args=[PROG] + ros_args, context=context, signal_handler_options=SignalHandlerOptions.NO)
     player = None
     code = EXIT_OK

@@ -28,6 +28,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
 from .. import bag
+from sm_speed_supervisor.dds_profile import use_fastdds_profile
 
 #: An observer's QoS: best effort (matches reliable publishers, never asks for resends), short queue.
 VIEW_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
@@ -119,6 +120,7 @@ def main(argv=None):
     context = rclpy.Context()
     node = executor = None
     try:
+        use_fastdds_profile()  # prompt repairs and acknowledgements (sm_speed_supervisor.dds_profile)
         rclpy.init(args=['sm_view'] + argv, context=context,
                    signal_handler_options=SignalHandlerOptions.NO)
         node = Viewer(topics, args.use_sim_time, context, foxglove_channel)
