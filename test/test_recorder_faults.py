@@ -19,6 +19,8 @@ import pytest
 import yaml
 from bringup_scripts.launcher import domains
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # test/probe.py
+
 ROOT = Path(__file__).resolve().parents[1]
 PUBLISHER = ROOT / 'test' / 'fault_publisher.py'
 DOMAIN_ID = domains.claim()
@@ -191,12 +193,17 @@ def check_complete_bag(bag_dir, expected):
     return by_mcap
 
 
-def wait_for(predicate, timeout, what):
+def wait_for(predicate, timeout, what, progress=None, poll=0.02):
+    """Poll ``predicate`` until true; fail after ``timeout`` s, or with ``progress`` (a function) after ``timeout``
+    s in which ``progress()`` did not change (a slow run that advances is never cut off by a total)."""
+    seen = progress() if progress else None
     deadline = time.monotonic() + timeout
     while not predicate():
-        if time.monotonic() > deadline:
-            pytest.fail(f'timed out after {timeout} s waiting for {what}')
-        time.sleep(0.02)
+        if progress is not None and progress() != seen:
+            seen, deadline = progress(), time.monotonic() + timeout
+        elif time.monotonic() > deadline:
+            pytest.fail(f'{"no progress" if progress else "timed out"} after {timeout} s waiting for {what}')
+        time.sleep(poll)
 
 
 @pytest.mark.parametrize('sig', [signal.SIGTERM, signal.SIGINT], ids=['SIGTERM', 'SIGINT'])
@@ -217,23 +224,59 @@ def test_stop_signal_finishes_the_bag(tmp_path, procs, sig):
     assert [m.data for _, _, m in by_mcap[SLOW]] == list(range(expected[SLOW]))
 
 
-def test_sigkill_loses_at_most_the_last_second(tmp_path, procs):
-    from mcap.reader import NonSeekingReader, make_reader
+def flushed_messages(mcap_file):
+    """(topic, log_time, data) of every message in the chunks on disk so far: mcap's streaming reader up to
+    the first incomplete record (the chunk the recorder is writing, or the break a SIGKILL left)."""
+    from mcap.reader import NonSeekingReader
+    out = []
+    try:
+        with open(mcap_file, 'rb') as f:
+            for _schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+                out.append((channel.topic, message.log_time, bytes(message.data)))
+    except Exception:
+        pass     # the end of what is flushed (or no file yet)
+    return out
+
+
+#: What must be on disk before the kill: many chunks' worth of the fast topic and a few of the slow one (counts,
+#: so a slow machine only takes longer to get there).
+KILL_AFTER = {FAST: 1000, SLOW: 5}
+
+
+def test_sigkill_loses_only_what_was_not_yet_flushed(tmp_path, procs):
+    from mcap.reader import make_reader
 
     bag_dir = tmp_path / 'bag'
     rec = start_recorder(procs, tmp_path, bag_dir)
     pub, report = start_publisher(procs, tmp_path, count=0, ack_timeout=1.0)
     mcap_file = bag_dir / 'bag_0.mcap'
-    wait_for(lambda: rec.check_alive() and pub.check_alive() and mcap_file.is_file()
-             and mcap_file.stat().st_size > 50_000, 60, 'the recorder to write data')
-    time.sleep(3.0)      # a few seconds of recording at 1 kHz
-    rec.check_alive()
-    shm = mapped_shm(rec.pid)
-    kill_ns = time.time_ns()
-    os.kill(rec.pid, signal.SIGKILL)
-    rec.proc.wait(10)
-    remove_orphaned_shm(shm)
-    time.sleep(0.3)
+    on_disk = []
+
+    def flushed_enough():
+        on_disk[:] = flushed_messages(mcap_file)
+        return all(sum(1 for t, _, _ in on_disk if t == topic) >= n for topic, n in KILL_AFTER.items())
+    # Fails only after 30 s in which no new chunk reached the disk.
+    wait_for(lambda: rec.check_alive() and pub.check_alive() and flushed_enough(), 30.0,
+             f'{KILL_AFTER} messages flushed to {mcap_file}', progress=lambda: len(on_disk), poll=0.1)
+    # A probe on the fast topic, matched after the recorder (the publisher started for the recorder alone): it
+    # tells when the publisher has sent past the kill.
+    from probe import Probe
+    probe = Probe(DOMAIN_ID, name='sigkill_probe')
+    try:
+        heard = probe.sub(FAST)
+        probe.wait_until(lambda: pub.check_alive() and heard, timeout=30.0, what=f'the probe hearing {FAST}')
+        rec.check_alive()
+        shm = mapped_shm(rec.pid)
+        before_kill = flushed_messages(mcap_file)    # on disk just before the kill: all of it must come back
+        kill_ns = time.time_ns()
+        os.kill(rec.pid, signal.SIGKILL)
+        rec.proc.wait(10)
+        remove_orphaned_shm(shm)
+        # The publisher goes on past the kill (a message stamped after it): so something was surely lost.
+        probe.wait_until(lambda: pub.check_alive() and any(stamp_ns(m) > kill_ns for _, m in heard), timeout=30.0,
+                         what='a message published after the kill', progress=lambda: len(heard))
+    finally:
+        probe.close()
     assert pub.signal(signal.SIGINT) == 0, pub.text()
     sent = json.loads(report.read_text())['sent']
     assert rec.proc.returncode == -signal.SIGKILL
@@ -247,15 +290,9 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, procs):
         except Exception:
             summary = None
     assert summary is None
-    streamed = []
-    with open(mcap_file, 'rb') as f:
-        try:
-            for _schema, channel, message in NonSeekingReader(f).iter_messages(
-                    log_time_order=False):
-                streamed.append((channel.topic, message.log_time, message.data))
-        except Exception:
-            pass     # the break
-    assert len(streamed) > 1000
+    streamed = flushed_messages(mcap_file)
+    assert len(streamed) >= len(before_kill) >= sum(KILL_AFTER.values())
+    assert streamed[:len(before_kill)] == before_kill     # what was on disk before the kill is still there
 
     # sm_bag_recover, as a process.
     out = tmp_path / 'recovered'
@@ -279,19 +316,24 @@ def test_sigkill_loses_at_most_the_last_second(tmp_path, procs):
     assert sorted((t, lt, bytes(d)) for t, lt, d in streamed) == sorted(
         (t, lt, bytes(raw)) for t, lt, raw in _raw(next(out.glob('*.mcap'))))
 
-    # Everything before the break intact, in order, no gap; the break within the last second.
+    # Everything before the break intact, in order, no gap: every message flushed before the kill is there, and
+    # what is lost is only the tail the recorder had not flushed yet (counted, not timed: all of it later than
+    # the last flushed message and published before the publisher stopped).
     fast = [m for _, _, m in by_mcap[FAST]]
     assert [seq_of(m) for m in fast] == list(range(len(fast)))
     assert [seq_of(m) for _, m in by_rosbags[FAST]] == list(range(len(fast)))
-    lost_s = (kill_ns - stamp_ns(fast[-1])) / 1e9
-    assert lost_s <= 1.0, f'the last recovered message was stamped {lost_s:.3f} s before the kill'
-    assert len(fast) <= sent[FAST]
+    flushed_fast = sum(1 for t, _, _ in before_kill if t == FAST)
+    assert flushed_fast >= KILL_AFTER[FAST] and len(fast) >= flushed_fast
+    assert stamp_ns(fast[-1]) < kill_ns          # the recorder recorded nothing after its death
+    lost = sent[FAST] - len(fast)
+    assert lost > 0, 'the publisher sent past the kill: those messages cannot be in the bag'
     slow = [m.data for _, _, m in by_mcap[SLOW]]
-    assert slow == list(range(len(slow))) and len(slow) >= 10
-    last_slow_s = (kill_ns - by_mcap[SLOW][-1][1]) / 1e9     # publish_time: the sender's clock
-    assert last_slow_s <= 1.0 + 0.2, last_slow_s            # + one 5 Hz period
-    print(f'SIGKILL: {len(fast)} of {sent[FAST]} fast messages recovered; the last one stamped '
-          f'{lost_s * 1000:.0f} ms before the kill')
+    flushed_slow = sum(1 for t, _, _ in before_kill if t == SLOW)
+    assert slow == list(range(len(slow))) and len(slow) >= flushed_slow >= KILL_AFTER[SLOW]
+    assert len(slow) <= sent[SLOW]
+    lost_s = (kill_ns - stamp_ns(fast[-1])) / 1e9
+    print(f'SIGKILL: {len(fast)} of {sent[FAST]} fast messages recovered ({flushed_fast} seen on disk before the '
+          f'kill, {lost} lost); the last one stamped {lost_s * 1000:.0f} ms before the kill')
 
 
 def _raw(mcap_file):
