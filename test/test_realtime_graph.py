@@ -1,8 +1,9 @@
 """Real-time mode: the graph runs a paper case with the simulator as its only time master.
 
 Function only, no timing: the run finishes, the supervisor's path speed stays in [0, lambda_dot_d],
-the simulator reports its ticks, deadline misses and skipped samples consistently, and the
-decimated topics are decimated. ``RealtimeStats`` is checked on made-up ticks.
+the simulator reports its ticks, deadline misses and skipped samples consistently (every period on its
+grid a tick or a skipped sample), and the decimated topics are decimated (by stamps and the controller's
+own path parameter, whatever the recorder lost). ``RealtimeStats`` is checked on made-up ticks.
 """
 
 import os
@@ -55,9 +56,14 @@ def test_realtime_graph_runs_the_case_and_keeps_the_path_speed_in_range(realtime
 
 
 def test_realtime_simulator_reports_ticks_misses_and_skips(realtime_case4):
-    _, trace, extra = realtime_case4
+    config, _, extra = realtime_case4
     stats = extra['realtime']
-    assert stats['ticks'] >= len(trace) // 2
+    # Every sample period between the first and the last counted tick is a tick or a reported skipped sample:
+    # ticks fall on a k*Ts grid and a late one integrates (and counts) the periods it overran. Holds at any speed.
+    span_samples = (stats['t_last_unix'] - stats['t_first_unix']) / config.sample_time
+    assert stats['ticks'] + stats['skipped_samples'] >= span_samples - 1e-3, (stats, span_samples)
+    # ... and never more ticks than grid periods: a tick takes the first deadline after the one before.
+    assert stats['ticks'] - 1 <= span_samples + 1 + 1e-3, (stats, span_samples)
     assert 0 <= stats['deadline_misses'] <= stats['ticks']
     assert stats['skipped_samples'] >= 0
     assert stats['rate_hz'] > 0 and 0 < stats['period_p50_s'] <= stats['period_p99_s'] <= stats['period_max_s']
@@ -65,10 +71,12 @@ def test_realtime_simulator_reports_ticks_misses_and_skips(realtime_case4):
 
 
 def test_realtime_decimation_thins_the_state_topics_only(realtime_case4):
-    _, _, extra = realtime_case4
-    stamps = {}
+    config, _, extra = realtime_case4
+    stamps, controller = {}, []
     for item in read(extra['bag'], ['/joint_states', '/ee_pose', '/supervisor_state', '/controller_state']):
         stamps.setdefault(item.topic, set()).add(item.msg.header.stamp.sec * 10**9 + item.msg.header.stamp.nanosec)
+        if item.topic == '/controller_state':
+            controller.append(tuple(item.msg.position[:2]))   # (lambda, lambda_dot) of the sample
     # Every message is stamped with the tick it belongs to: count in ticks (joint_states), not in
     # time (late ticks under load) nor by totals alone (the recorder can lose a few messages of a
     # full-rate topic under load; a lost one only widens one gap, the median stays).
@@ -79,4 +87,15 @@ def test_realtime_decimation_thins_the_state_topics_only(realtime_case4):
 
     assert median_gap('/ee_pose') == 10.0                 # every 10th tick
     assert median_gap('/supervisor_state') >= 9.0         # every 10th pair, a pair per tick at most
-    assert len(stamps['/controller_state']) >= 5 * len(stamps['/supervisor_state']) > 0  # full rate
+    # Whatever the recorder lost: two supervisor_states are 10 pairs (10 distinct ticks) apart or more, and ticks
+    # k*Ts on the simulator's grid, 10 ticks later is more than 9*Ts later (losses only widen the gaps).
+    ts_ns = config.sample_time * 1e9
+    sup_gaps = np.diff(sorted(stamps['/supervisor_state']))
+    assert sup_gaps.size and np.min(sup_gaps) > 9 * ts_ns, np.min(sup_gaps) / ts_ns
+    # controller_state is every sample: some two recorded ones are consecutive samples of the controller, by its
+    # own path parameter (lambda(k+1) = lambda(k) + Ts*lambda_dot(k), bit for bit, lambda_dot > 0) -- at any speed
+    # (a controller that answers every other tick still counts its samples one by one), unless the recorder lost
+    # at least one of every two samples of the run; every 10th would never be consecutive.
+    consecutive = sum(1 for (lam, dlam), (lam_next, _) in zip(controller, controller[1:])
+                      if dlam > 0.0 and lam_next == lam + config.sample_time * dlam)
+    assert consecutive > 0, f'no two consecutive controller samples among {len(controller)} recorded'
