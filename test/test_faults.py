@@ -302,6 +302,19 @@ def run_publisher(probe, period, publish, duration):
     return last
 
 
+def publish_until(probe, period, publish, done, progress, what, timeout=20.0):
+    """``run_publisher`` until ``done()``: fails only after ``timeout`` s in which ``progress()`` did not change (a
+    slow machine takes longer, it is never cut off by a total); returns the last time published."""
+    seen, deadline, last = progress(), time.monotonic() + timeout, None
+    while not done():
+        last = run_publisher(probe, period, publish, 0.1) or last
+        if progress() != seen:
+            seen, deadline = progress(), time.monotonic() + timeout
+        elif time.monotonic() > deadline:
+            raise AssertionError(f'no progress after {timeout} s waiting for {what}')
+    return last
+
+
 def trailing(log, is_safe):
     """How many of the last messages in ``log`` satisfy ``is_safe``."""
     n = 0
@@ -358,14 +371,19 @@ def test_supervisor_ramps_path_speed_to_zero_on_stale_input_and_back_through_the
         for p in pub:
             p.publish(js(now, velocity=[0.1] * 6))  # sigma = 0: u = 1, f_SM climbs
 
-    last = run_publisher(probe, TS, pair, 1.5)
+    # Pairs until the supervisor answered 100 of them (a count: eq. (22) climbs per pair, not per second).
+    climb = 100
+
+    def answered():
+        return len({ros_io.stamp_to_ns(m.header.stamp) for _, m in stamped} & sent)
+    last = publish_until(probe, TS, pair, lambda: answered() >= climb, answered, f'{climb} pairs answered')
     probe.wait_until(lambda: trailing(speeds, lambda m: m.data == 0.0) >= 20, timeout=20.0, what='path speed 0',
                      progress=lambda: len(speeds))
     # The stop ramp goes out stamped with the last pair answered: a consumer sees it is no answer to a newer one.
     ramp_stamps = {ros_io.stamp_to_ns(m.header.stamp) for t, m in stamped if t > last + int(TIMEOUT * 1e9)}
     assert ramp_stamps and ramp_stamps <= sent and max(ramp_stamps) <= last
     before = [m.data for t, m in speeds if t <= last]
-    assert max(before) > 0.8 * lambda_dot_d * (1 - (1 - a_f * TS) ** 100)  # it was well under way
+    assert max(before) > 0.8 * lambda_dot_d * (1 - (1 - a_f * TS) ** climb)  # it was well under way
     step = lambda_dot_d / (DEFAULT_STOP_SAMPLES * TS) * TS  # the default max_deceleration, per sample
     values = [m.data for _, m in speeds]
     drops = [a - b for a, b in zip(values, values[1:])]
@@ -414,10 +432,16 @@ def test_controller_ramps_lambda_dot_down_on_stale_path_speed_and_commands_zero_
         pub_speed.publish(Float64(data=1.0))
 
     last_speed = run_publisher(probe, TS, both, 0.8)
-    last_q = None  # path_speed stops; joint_states go on until lambda is held for 20 samples (or 20 s)
-    deadline = time.monotonic() + 20.0
-    while trailing(state, lambda m: m.position[1] == 0.0) < 20 and time.monotonic() < deadline:
-        last_q = run_publisher(probe, TS, lambda now: pub_q.publish(js(now, position=Q_OK)), 0.2)
+    # path_speed stops; joint_states go on until lambda is held for 20 samples. Progress is the ramp: the lowest
+    # lambda_dot since, and the longest run of zeros (both monotone); 20 s without either fails.
+    def ramp_progress():
+        since = [m.position[1] for t, m in state if t > last_speed]
+        held = trailing(state, lambda m: m.position[1] == 0.0)
+        ramp_progress.best = max(getattr(ramp_progress, 'best', 0), held)
+        return min(since, default=None), ramp_progress.best
+    last_q = publish_until(probe, TS, lambda now: pub_q.publish(js(now, position=Q_OK)),
+                           lambda: trailing(state, lambda m: m.position[1] == 0.0) >= 20, ramp_progress,
+                           'lambda_dot ramped to 0 and held 20 samples')
     assert any(m.position[1] == 1.0 for t, m in state if t < last_speed), 'lambda never moved'
     used = [(t, m.position[1]) for t, m in state]
     last_full = max(t for t, v in used if v == 1.0)
@@ -430,7 +454,7 @@ def test_controller_ramps_lambda_dot_down_on_stale_path_speed_and_commands_zero_
     assert falling.index(0.0) + 1 >= round(1.0 / (deceleration * TS))   # a ramp of 20 samples, not a step
     assert last_full > last_speed - int(TIMEOUT * 1e9)   # order: full speed up to the last path_speed, then the ramp
     held = [m.position for t, m in state if t > last_full][falling.index(0.0):]
-    assert len(held) > 20 and all(p[1] == 0.0 for p in held) and held[0][0] == held[-1][0]  # then lambda held
+    assert len(held) >= 20 and all(p[1] == 0.0 for p in held) and held[0][0] == held[-1][0]  # then lambda held
     assert probe.diagnostics('kinematic controller')['message'] == 'stale path_speed'
     assert int(probe.diagnostics('kinematic controller')['path_speed_ramped']) >= falling.index(0.0)
 
