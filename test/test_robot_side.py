@@ -193,6 +193,7 @@ def test_monitors_joining_mid_run_leave_the_lockstep_answers_unchanged(launch):
 # The PUMA graph in real time with its controller frozen (SIGSTOP) 50, 200 and 1000 ms: one run, three freezes ---
 FREEZES = (0.05, 0.2, 1.0)          # s
 GRAPH_STALE = 0.1                   # s: stale_timeout / command_timeout of the graph's nodes (10 samples)
+SAMPLES = 50                        # samples of normal motion judged before the first freeze, and before/after each
 
 
 def graph_argv(tmp_path, joint_speed_max=None):
@@ -242,52 +243,80 @@ def frozen_run(tmp_path_factory):
         argv, params = graph_argv(tmp_path, joint_speed_max=0.25)
         speeds = probe.sub('path_speed', Float64)
         cstate = probe.sub('controller_state', JointState)
+        jstates = probe.sub('joint_states', JointState)   # the simulator's applied command per tick (velocity)
         for name, cmd in argv.items():
             group.start(name, cmd)
         probe.wait_until(lambda: any(m.position[1] > 0.3 for _, m in cstate), timeout=60.0, what='the arm moving')
-        probe.spin_for(0.5)
+        # A count, not a time: SAMPLES controller samples and path speeds before the first freeze and after each.
+        mark = [len(speeds), len(cstate)]
+
+        def new_samples():  # the lesser count since ``mark``: each stream must advance
+            return min(len(speeds) - mark[0], len(cstate) - mark[1])
+        probe.wait_until(lambda: new_samples() >= SAMPLES, what=f'{SAMPLES} samples of normal motion',
+                         progress=new_samples)
         controller = group.procs['kinematic_controller']
         windows = []
         lambda_end = params['kinematic_controller']['lambda_end']
         for seconds in FREEZES:
             assert controller.poll() is None and cstate[-1][1].position[0] < lambda_end - 0.5, \
                 'the path ended before the freezes'
+            start = tuple(max(0, len(log) - SAMPLES) for log in (speeds, cstate, jstates))
             frozen = time.monotonic()
             os.kill(controller.pid, signal.SIGSTOP)
-            probe.spin_for(seconds)
+            probe.spin_for(seconds)   # the freeze itself: the one duration this test is about
             os.kill(controller.pid, signal.SIGCONT)
-            windows.append((seconds, frozen, time.monotonic()))
-            probe.spin_for(0.7)
+            resumed = time.monotonic()
+            mark[:] = [len(speeds), len(cstate)]
+            probe.wait_until(lambda: new_samples() >= SAMPLES or controller.poll() is not None,
+                             what=f'{SAMPLES} samples after the freeze', progress=new_samples)
+            windows.append(dict(seconds=seconds, frozen=frozen, resumed=resumed, start=start,
+                                end=(len(speeds), len(cstate), len(jstates))))
         probe.wait_until(lambda: controller.poll() is not None, timeout=60.0, what='the controller to finish the path')
         probe.spin_for(0.2)
-        yield dict(speeds=speeds, cstate=cstate, windows=windows, params=params, returncode=controller.returncode)
+        yield dict(speeds=speeds, cstate=cstate, jstates=jstates, windows=windows, params=params,
+                   returncode=controller.returncode)
     finally:
         probe.close()
         group.stop_all(timeout=5.0)
         group.cleanup_shm()
 
 
+def held_commands(jstates):
+    """(applied s at most, velocity) of each run of received ticks that applied one and the same nonzero command,
+    from the simulator's joint_states (velocity = the command applied at that tick, integrated over every sample
+    period since the tick before, skipped ones too). The run is bounded by the received ticks either side of it,
+    so a tick the probe lost only lengthens it: at most stamp(next) - stamp(previous) + Ts, measured from the
+    simulator's own stamps whatever stalled."""
+    stamps = [ros_io.stamp_to_ns(m.header.stamp) / 1e9 for m in jstates]
+    out, i = [], 1
+    while i < len(jstates):
+        j = i
+        while j + 1 < len(jstates) and list(jstates[j + 1].velocity) == list(jstates[i].velocity):
+            j += 1
+        if any(jstates[i].velocity):
+            end = stamps[j + 1] if j + 1 < len(jstates) else stamps[j] + TS
+            out.append((end - stamps[i - 1] + TS, np.array(jstates[i].velocity)))
+        i = j + 1
+    return out
+
+
 @pytest.mark.parametrize('seconds', FREEZES)
 def test_a_frozen_controller_stops_the_path_gracefully_and_the_run_goes_on(frozen_run, seconds):
     run = frozen_run
-    _, frozen, resumed = next(w for w in run['windows'] if w[0] == seconds)
+    w = next(w for w in run['windows'] if w['seconds'] == seconds)
+    frozen, resumed = w['frozen'], w['resumed']
     sup = run['params']['sm_speed_supervisor']
     step = sup['lambda_dot_d'] / DEFAULT_STOP_SAMPLES      # the default max_deceleration times Ts: 0.25 per sample
-    window = (frozen - 0.2, resumed + 1.0)
-
-    def inside(log):
-        return [m for t, m in log if window[0] <= t <= window[1]]
-
-    def sampled_inside(log):  # by the sample's stamp (the simulator's CLOCK_MONOTONIC tick), not by arrival
-        return [m for _, m in log if window[0] <= ros_io.stamp_to_ns(m.header.stamp) / 1e9 <= window[1]]
-    speeds = [m.data for m in inside(run['speeds'])]
-    samples = sampled_inside(run['cstate'])
+    # The window is counted: SAMPLES path speeds and controller samples before the freeze, SAMPLES after it.
+    speeds = [m.data for _, m in run['speeds'][w['start'][0]:w['end'][0]]]
+    samples = [m for _, m in run['cstate'][w['start'][1]:w['end'][1]]]
+    jstates = [m for _, m in run['jstates'][w['start'][2]:w['end'][2]]]
     used = [m.position[1] for m in samples]   # the lambda_dot the controller moved the arm with
-    assert len(speeds) > 20 and len(samples) > 20, f'{len(speeds)} path speeds, {len(samples)} samples in the window'
+    assert len(speeds) >= 2 * SAMPLES and len(samples) >= 2 * SAMPLES, 'the path ended before the window did'
     supervisor_drop = max(a - b for a, b in zip(speeds, speeds[1:]))
     controller_drop = max(a - b for a, b in zip(used, used[1:]))
-    first = run['windows'][0][1]
-    normal = [m for _, m in run['cstate'] if first - 0.5 <= ros_io.stamp_to_ns(m.header.stamp) / 1e9 < first]
+    first = run['windows'][0]['start'][1]
+    normal = [m for _, m in run['cstate'][first:first + SAMPLES]]   # the SAMPLES before the first freeze
     band = float(np.max(distance_to_path(run['params']['kinematic_controller'], normal)))
     worst = float(np.max(distance_to_path(run['params']['kinematic_controller'], samples)))
     before = [m.data for t, m in run['speeds'] if t < frozen][-1]
@@ -297,20 +326,25 @@ def test_a_frozen_controller_stops_the_path_gracefully_and_the_run_goes_on(froze
           f'distance to the path {worst * 1e3:.2f} mm (before the freezes up to {band * 1e3:.2f} mm)')
     assert supervisor_drop <= step * (1 + 1e-9), 'the supervisor stepped the path speed down'
     assert controller_drop <= step * (1 + 1e-9), 'the controller stepped its lambda_dot down'
-    # While the controller is frozen the simulator's drives hold its last command for up to command_timeout
-    # (and a stall): the arm runs on along the tangent, s = v * hold, and leaves the helix (radius R) by
-    # s^2 / (2 R). That, on top of the band before the freezes, is the arm's normal band here.
+    # While the controller is frozen the simulator's drives hold its last command until command_timeout on its
+    # steady clock, plus however long the simulator itself was stalled then: the arm runs on along the tangent,
+    # s = v * hold, and leaves the helix (radius R) by s^2 / (2 R). The hold is not assumed (GRAPH_STALE + some
+    # stall) but measured in this run: the longest one command was applied, from the simulator's own
+    # joint_states stamps (held_commands). That, on top of the band before the freezes, is the arm's normal band.
     c = run['params']['kinematic_controller']
     helix = HelixPath(c['path_start'], c['path_orientation'])
     speed = before * float(np.linalg.norm(helix.df_dlambda(0.0)[:3]))
-    hold = GRAPH_STALE + 0.05
+    holds = held_commands(jstates)
+    assert holds, 'no joint_states with a nonzero command in the window'
+    hold = max(h for h, _ in holds)
     limit = band + (speed * hold) ** 2 / (2 * helix.radius) + 0.5e-3
-    print(f'  (limit {limit * 1e3:.2f} mm: the last command held {hold * 1e3:.0f} ms at {speed:.3f} m/s)')
+    print(f'  (limit {limit * 1e3:.2f} mm: the last command held {hold * 1e3:.0f} ms at {speed:.3f} m/s, measured)')
     assert worst <= limit, 'the arm left its normal band around the path'
     if seconds > GRAPH_STALE + 0.05:    # the supervisor saw stale input: it ramped (in steps of at most `step`)
         assert min(during) < before - 2 * step
     if seconds >= 1.0:
         assert min(during) == 0.0
+        assert any(not any(m.velocity) for m in jstates), 'the simulator never stopped the arm during the freeze'
     assert run['returncode'] == 0, 'the controller did not finish the path'
 
 
