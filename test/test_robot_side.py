@@ -17,6 +17,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -50,9 +51,12 @@ class Probe:
         self.executor.add_node(self.node)
         self.log = {}
 
-    def sub(self, topic, msg_type):
+    def sub(self, topic, msg_type, depth=None):
+        """Record ``topic``; ``depth``: the reader's queue (a deeper one loses nothing while the probe is busy)."""
         self.log[topic] = []
         qos = ros_io.DIAGNOSTICS_QOS if topic == '/diagnostics' else ros_io.STREAM_QOS
+        if depth is not None:
+            qos = QoSProfile(reliability=qos.reliability, durability=qos.durability, history=qos.history, depth=depth)
         self.node.create_subscription(msg_type, topic, lambda m: self.log[topic].append((time.monotonic(), m)), qos)
         return self.log[topic]
 
@@ -167,7 +171,7 @@ def test_monitors_joining_mid_run_leave_the_realtime_path_speed_alone(launch):
 def test_monitors_joining_mid_run_leave_the_lockstep_answers_unchanged(launch):
     group, probe = launch(1)
     samples = 6000
-    states = probe.sub('supervisor_state', JointState)
+    states = probe.sub('supervisor_state', JointState, depth=samples)  # the probe's own queue never overflows
     group.start('sm_speed_supervisor', supervisor(('sample_time', TS), ('a_f', A_F), ('lambda_dot_d', LAMBDA_DOT_D)))
     group.start('controller', [PY, CONTROLLER, '--lockstep', '--samples', str(samples), '--sample-time', str(TS)])
     probe.wait_until(lambda: len(states) > 300, what='lock-step under way')
@@ -183,9 +187,12 @@ def test_monitors_joining_mid_run_leave_the_lockstep_answers_unchanged(launch):
     for _ in range(samples):
         lambda_dot = core.update(*robot_controller.pair(lambda_dot))
         expected.append(lambda_dot)
-    # The probe's own queue may overflow on this loaded machine: compare every state it received.
+    # Lock-step writers run at most their acknowledgement window ahead of any reader and the probe's queue
+    # holds the run: from its first state on (its reader may be discovered after the first answers), the
+    # probe has every one, to the last.
     got = sorted((round(ros_io.stamp_to_ns(m.header.stamp) / ros_io.seconds_to_ns(TS)), m.position[2]) for _, m in states)
-    assert len(got) > samples // 2
+    ks = [k for k, _ in got]
+    assert ks == list(range(ks[0], samples)) and ks[0] < joined_at, (ks[:3], ks[-3:], len(ks), joined_at)
     np.testing.assert_allclose([v for _, v in got], [expected[k] for k, _ in got], rtol=0, atol=1e-12)
     assert min(expected[joined_at:]) < 0.85 * LAMBDA_DOT_D  # the monitors joined while it slides on the limit
 
