@@ -54,7 +54,8 @@ def launch(tmp_path):
         probe.close()
         group.stop_all(timeout=5.0)
         group.cleanup_shm()
-        leftover = set().union(*group.shm_seen.values()) - shm_files_in_use()
+        # (a file this test process still mapped at the cleanup is kept, and may be unmapped since)
+        leftover = set().union(*group.shm_seen.values()) - shm_files_in_use() - group.shm_kept
         assert not {f for f in leftover if os.path.exists(f)}, 'Fast DDS files of our dead processes remain'
 
 
@@ -620,9 +621,25 @@ def test_kill_9_mid_run_the_others_hold_safe(launch, tmp_path, victim):
     group.stop_all()
     removed = group.cleanup_shm()
     in_use = shm_files_in_use()
-    assert all(not os.path.exists(f) or f in in_use for f in noted)
+    assert all(not os.path.exists(f) or f in in_use or f in group.shm_kept for f in noted)
     if victim != 'sm_speed_supervisor':  # (a restarted participant clears the zombie files itself: Fast DDS does)
         assert removed, 'the SIGKILLed process left nothing to clean up?'
+
+
+#: Exits 0 once /clock has passed argv[1] ns.
+CLOCK_WATCHER = """
+import sys
+import rclpy
+from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+rclpy.init()
+node = rclpy.create_node('bringup_clock_watcher')
+past = []
+node.create_subscription(Clock, '/clock', lambda c: past.append(c.clock.sec * 10**9 + c.clock.nanosec > int(sys.argv[1])),
+                         qos_profile_sensor_data)
+while not any(past):
+    rclpy.spin_once(node, timeout_sec=0.1)
+"""
 
 
 # kill -9 in a lock-step run through bringup: a clear report, no hang, /dev/shm cleaned ----------------------
@@ -652,17 +669,18 @@ def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
         time.sleep(0.1)
     assert pid and files, f'{victim} never came up with its Fast DDS files'
     # The lock-step run is under way once /clock has passed sample 10 (an event, not a settle time): a
-    # best-effort observer, which no writer waits for, so it changes nothing in the run.
-    from rclpy.qos import qos_profile_sensor_data
-    from rosgraph_msgs.msg import Clock
-    probe = Probe(DOMAIN + 10, name='bringup_probe')
+    # best-effort observer, which no writer waits for, so it changes nothing in the run. It runs in a
+    # process of its own: Fast DDS keeps a peer's segment mapped in a process after its participant is
+    # gone, and a segment this test process maps could not be cleaned up by the run.
+    watcher = subprocess.Popen([sys.executable, '-c', CLOCK_WATCHER, str(10 * 250_000)],
+                               env=graph_environment(DOMAIN + 10))
     try:
-        clocks = []
-        probe.node.create_subscription(Clock, '/clock', clocks.append, qos_profile_sensor_data)
-        probe.wait_until(lambda: any(c.clock.sec or c.clock.nanosec > 10 * 250_000 for c in clocks) or
-                         not thread.is_alive(), timeout=120.0, what='the lock-step run under way (/clock)')
+        while watcher.poll() is None and thread.is_alive():
+            time.sleep(0.05)
     finally:
-        probe.close()
+        if watcher.poll() is None:
+            watcher.kill()
+        watcher.wait()
     files |= shm_files_of(pid)
     others = {c: shm_files_of(c) for c in child_pids() - before if c != pid}
     assert thread.is_alive(), f'the run ended before the kill: {outcome}'

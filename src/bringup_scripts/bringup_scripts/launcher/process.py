@@ -154,6 +154,7 @@ class ProcessGroup:
         self.env = env
         self.procs = {}
         self.shm_seen = {}      # pid -> Fast DDS files it was seen using
+        self.shm_kept = set()   # files of dead children that cleanup_shm left: a live process used them
         self.output_threads = {}  # name -> thread copying its output (echo)
         self._last_shm_scan = 0.0
         os.makedirs(log_dir, exist_ok=True)
@@ -209,6 +210,7 @@ class ProcessGroup:
         if not candidates:
             return []
         in_use = shm_files_in_use()
+        self.shm_kept |= candidates & in_use
         removed = []
         for path in sorted(candidates - in_use):
             extra = []
