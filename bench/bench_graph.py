@@ -41,12 +41,12 @@ import sys
 import tempfile
 import threading
 import time
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 from ring import REFERENCE, read_marker, run_ring as run_ring_variant  # bench/ is on sys.path as a script
 
 CONTROLLER_RESULT = 'BENCH_CONTROLLER '
-NODE_NAMES = {'bringup_scripts.tools.recorder': 'sm_record', 'puma_sim.node': 'puma_sim',
+NODE_NAMES = {'sm_bag_transport.record': 'sm_record', 'puma_sim.node': 'puma_sim',
               'kinematic_controller.node': 'kinematic_controller',
               'sm_speed_supervisor.node': 'sm_speed_supervisor'}
 PROCESS_ORDER = ('puma_sim', 'kinematic_controller', 'sm_speed_supervisor', 'sm_record',
@@ -212,7 +212,7 @@ def bag_publish_times(bag_dir):
     """{topic: sorted publish times in s} from the bag (one publisher per topic: k-th = sample k)."""
     from mcap.reader import make_reader
 
-    from bringup_scripts.bag import mcap_files
+    from sm_bag import mcap_files
     times = {}
     for file in mcap_files(bag_dir):
         with open(file, 'rb') as stream:
@@ -284,7 +284,7 @@ def run_without_recorder(config, params_file, out_dir, domain_id, sampler):
     """The three nodes as run_graph starts them, minus the recorder; the controller via controller_role."""
     import yaml
 
-    from bringup_scripts.launcher.process import ProcessGroup, graph_environment
+    from sm_launch.process import ProcessGroup, graph_environment
     with open(params_file) as f:
         params = yaml.safe_load(f)
     barrier = []
@@ -433,7 +433,7 @@ def main(argv=None):
     parser.add_argument('--warmup', type=int, default=200, help='untimed ring cycles first (default 200)')
     parser.add_argument('--domain-base', type=int, default=None,
                         help='ROS_DOMAIN_ID of the ring; the graph runs use the next two, a --py-spy run the '
-                        'third (default: four free ones from bringup_scripts.launcher.domains)')
+                        'third (default: four free ones from sm_launch.domains)')
     parser.add_argument('--skip-no-recorder', action='store_true', help='skip the graph run without the recorder')
     parser.add_argument('--py-spy', metavar='BIN', help='also profile the no-recorder graph (an extra, untimed run) '
                         'with this py-spy executable, e.g. one installed in a separate venv under /tmp')

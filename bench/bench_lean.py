@@ -32,7 +32,7 @@ import time
 from bench_core import table  # bench/ is on sys.path when run as a script
 from bench_graph import CpuSampler, run_graph_case, run_without_recorder
 from ring import EXPERIMENT_RINGS, RING_VARIANTS, ring_label, run_ring
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 
 def run_realtime(config, options, out_dir, domain_id, sampler):

@@ -31,7 +31,7 @@ import time
 
 from bench_core import table  # bench/ is on sys.path when run as a script
 from bench_graph import CpuSampler, profile_processes
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 PROCESSES = ('puma_sim', 'kinematic_controller', 'sm_speed_supervisor', 'sm_record')
 SHORT = {'puma_sim': 'sim', 'kinematic_controller': 'ctrl', 'sm_speed_supervisor': 'sup', 'sm_record': 'rec'}

@@ -33,7 +33,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 from bench_core import table  # noqa: E402
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 PUBLISHER = ROOT / 'test' / 'fault_publisher.py'
 MESSAGES_PER_SAMPLE = 8
@@ -54,7 +54,7 @@ def joint_state_cdr():
 
 
 def _writer(tmp, chunk_size, fsync=False):
-    from bringup_scripts import bag
+    import sm_bag as bag
     out = Path(tempfile.mkdtemp(dir=tmp))
     writer = bag.BagWriter(out / 'b', chunk_size=chunk_size, fsync=fsync)
     writer.add_topic('/joint_states', 'sensor_msgs/msg/JointState', bag.qos_profiles_yaml([]))
@@ -146,10 +146,10 @@ GRAPH_TOPICS = {
 
 def record_once(tmp, domain_id, rate, samples, extra, idle_s):
     """One recorder + publisher run; returns (cpu us/msg, cpu share, messages, ok)."""
-    from bringup_scripts import bag
+    import sm_bag as bag
     work = Path(tempfile.mkdtemp(dir=tmp))
     ns = '/bench_rec'
-    cmd = [sys.executable, '-m', 'bringup_scripts.tools.recorder', '--output', str(work / 'bag')]
+    cmd = [sys.executable, '-m', 'sm_bag_transport.record', '--output', str(work / 'bag')]
     for topic, type_name in GRAPH_TOPICS.items():
         cmd += ['--topic', f'{topic}:{type_name}']
     cmd += list(extra) + ['--ros-args', '-r', f'__ns:={ns}']

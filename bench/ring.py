@@ -103,7 +103,7 @@ def ring_role(name, io, executor_kind, gc_mode, cycles, warmup, spin_timeout=0.0
 
 
 def run_ring(out_dir, domain_id, variant, cycles, warmup, sampler):
-    from bringup_scripts.launcher.process import ProcessGroup, graph_environment
+    from sm_launch.process import ProcessGroup, graph_environment
     io, executor_kind, gc_mode, extra_env = variant
     env = graph_environment(domain_id)
     if extra_env:

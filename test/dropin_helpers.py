@@ -1,14 +1,14 @@
 """Helpers shared by the tests that run the real ``sm_speed_supervisor`` node beside a controller of their own.
 
 (Not a test module: pytest collects only ``test_*.py``.) Processes are started through
-``bringup_scripts.launcher.process.ProcessGroup`` (output to ``<log_dir>/<name>.log``, stopped by PID with
+``sm_launch.process.ProcessGroup`` (output to ``<log_dir>/<name>.log``, stopped by PID with
 SIGINT then SIGKILL), on a domain of the test's own with localhost-only discovery.
 """
 
 import sys
 import time
 
-from bringup_scripts.launcher.process import ProcessGroup, graph_environment
+from sm_launch.process import ProcessGroup, graph_environment
 
 #: Generous: on a loaded 2-core machine a Python process with rclpy takes seconds to start.
 START_TIMEOUT = 60.0

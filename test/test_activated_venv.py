@@ -14,9 +14,9 @@ import sys
 from pathlib import Path
 
 import pytest
-from bringup_scripts.bag import ament
-from bringup_scripts.launcher import domains
-from bringup_scripts.launcher.process import ProcessGroup
+from sm_bag import ament
+from sm_launch import domains
+from sm_launch.process import ProcessGroup
 
 VENV = Path(sys.prefix)
 EXECUTABLES = ['puma_sim', 'kinematic_controller', 'sm_speed_supervisor', 'sm_paper', 'sm_record',
@@ -132,7 +132,7 @@ def test_sm_record_without_an_ament_index_fails_at_start_with_one_line(tmp_path)
     bag_dir = tmp_path / 'bag'
     # The same recorder with sys.prefix pointing at an empty directory (as a system Python would).
     code = (f'import sys; sys.prefix = {str(tmp_path)!r}; sys.argv[0] = "sm_record"; '
-            'from bringup_scripts.tools.recorder import main; sys.exit(main())')
+            'from sm_bag_transport.record import main; sys.exit(main())')
     proc = subprocess.run(
         in_venv(f"python -c {shlex.quote(code)} --output {bag_dir} --topic speed:std_msgs/msg/Float64"),
         env=activated_environment(), capture_output=True, text=True, timeout=120)

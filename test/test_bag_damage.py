@@ -19,10 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from bringup_scripts import bag
+import sm_bag as bag
 from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 from bringup_scripts.tools import analyze, info, recover, replay
 
 DOMAIN = domains.claim(1)

@@ -4,7 +4,7 @@ After sourcing ``install/setup.bash`` (colcon-bash), every executable of every p
 through the ament index as ``ros2 run`` does (``get_package_prefix(pkg)/lib/pkg/exe``) and run
 with ``--help``. colcon's setup.bash puts only the workspace's install prefixes on
 ``AMENT_PREFIX_PATH``, not the venv that holds the message packages of the PyPI wheels; the bag
-library adds the interpreter's prefix itself (``bringup_scripts.bag.ament``), checked here from
+library adds the interpreter's prefix itself (``sm_bag.ament``), checked here from
 the same shell.
 """
 
@@ -122,7 +122,7 @@ _DEFINITION_CHECK = '''
 import json, os
 import ament_index_python.packages as index
 import bringup_scripts
-from bringup_scripts import bag
+import sm_bag as bag
 before = os.environ['AMENT_PREFIX_PATH']
 try:
     index.get_package_prefix('sensor_msgs')

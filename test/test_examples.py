@@ -18,7 +18,7 @@ import time
 
 import numpy as np
 import pytest
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXAMPLES = os.path.join(ROOT, 'examples')

@@ -19,14 +19,14 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64
 
-from bringup_scripts.launcher.process import (LaunchError, ProcessGroup, child_pids, cmdline, graph_environment,
+from sm_launch.process import (LaunchError, ProcessGroup, child_pids, cmdline, graph_environment,
                                               shm_files_in_use, shm_files_of)
 from sm_speed_supervisor import ros_io
 from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from probe import Probe  # noqa: E402 (test/probe.py, shared with the other whole-graph tests)
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 DOMAIN = domains.claim(12)   # this module uses DOMAIN + 0..11
 NAMES = [f'joint_{i}' for i in range(1, 7)]

@@ -18,8 +18,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from bringup_scripts import bag
-from bringup_scripts.launcher import domains
+import sm_bag as bag
+from sm_launch import domains
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_replay_e2e import START_TIMEOUT, Listener, Proc, child_env, replay_argv  # noqa: E402
@@ -243,7 +243,7 @@ def test_timed_out_wait_prints_no_done_line(tmp_path):
 def test_recover_writes_version_9_with_qos_names(tmp_path, kind):
     source = MAKERS[kind](tmp_path / kind)
     out = tmp_path / 'recovered'
-    proc = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.recover', source, '-o', out],
+    proc = subprocess.run([sys.executable, '-m', 'sm_bag.cli.recover', source, '-o', out],
                           capture_output=True, text=True, timeout=START_TIMEOUT)
     assert proc.returncode == 0, proc.stderr
     info = yaml.safe_load((out / 'metadata.yaml').read_text())['rosbag2_bagfile_information']

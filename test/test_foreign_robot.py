@@ -23,7 +23,7 @@ from dropin_helpers import start_processes, supervisor_argv  # noqa: E402
 from panda_core import KP, LAMBDA_END, LIMIT, PandaController, largest_feasible_speed, run_constant  # noqa: E402
 
 from sm_speed_supervisor.supervisor import SlidingModeSupervisor, chattering_amplitude  # noqa: E402
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 DOMAIN_ID = domains.claim()
 NAMESPACE = '/panda'

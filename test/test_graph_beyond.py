@@ -8,7 +8,7 @@ from bringup_scripts.experiments.batch import run_batch
 from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS, summarize
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 DOMAIN_ID = domains.claim()
 

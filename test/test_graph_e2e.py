@@ -14,7 +14,7 @@ from bringup_scripts.experiments.batch import run_batch
 from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS, summarize
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 DOMAIN_BASE = domains.claim()
 
@@ -104,7 +104,7 @@ def test_shipped_layouts_reference_only_what_the_bag_has(regular_case4):
 
     from rosbags.highlevel import AnyReader
 
-    from bringup_scripts.views import layouts
+    from sm_view import layouts
 
     _, _, extra = regular_case4
     first = {}

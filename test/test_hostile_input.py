@@ -15,8 +15,8 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64
 
-from bringup_scripts.launcher import domains
-from bringup_scripts.launcher.process import ProcessGroup, graph_environment
+from sm_launch import domains
+from sm_launch.process import ProcessGroup, graph_environment
 from sm_speed_supervisor import ros_io
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))

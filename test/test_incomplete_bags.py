@@ -17,12 +17,12 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
-from bringup_scripts.bag import BagProgress
+from sm_bag import BagProgress
 from bringup_scripts.experiments.bag_analysis import EXIT_INCOMPLETE
 from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
-from bringup_scripts.launcher import domains
-from bringup_scripts.launcher.process import LaunchError, child_pids, cmdline
+from sm_launch import domains
+from sm_launch.process import LaunchError, child_pids, cmdline
 from bringup_scripts.tools import analyze
 
 DOMAIN = domains.claim(2)

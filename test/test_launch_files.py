@@ -18,13 +18,13 @@ import time
 import numpy as np
 import pytest
 
-from bringup_scripts.launcher import domains
-from bringup_scripts.launcher.process import ProcessGroup, graph_environment
+from sm_launch import domains
+from sm_launch.process import ProcessGroup, graph_environment
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXAMPLES = os.path.join(ROOT, 'examples')
 DOMAIN = domains.claim(2)
-SM_LAUNCH = [sys.executable, '-m', 'bringup_scripts.tools.launch']
+SM_LAUNCH = [sys.executable, '-m', 'sm_launch.cli']
 
 
 def children(pid):

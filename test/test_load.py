@@ -26,8 +26,8 @@ import pytest
 from bringup_scripts.experiments.bag_analysis import run_config, trace_from_bag
 from bringup_scripts.experiments.batch import run_batch
 from bringup_scripts.experiments.trace import FIELDS
-from bringup_scripts.launcher import domains
-from bringup_scripts.launcher.process import child_pids, cmdline
+from sm_launch import domains
+from sm_launch.process import child_pids, cmdline
 
 pytestmark = pytest.mark.load
 

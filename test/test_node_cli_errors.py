@@ -11,8 +11,8 @@ import time
 
 import pytest
 
-from bringup_scripts.launcher import domains
-from bringup_scripts.launcher.process import graph_environment
+from sm_launch import domains
+from sm_launch.process import graph_environment
 
 DOMAIN_ID = domains.claim(2)  # the second: the random-moment test's second worker
 ENV = graph_environment(DOMAIN_ID)

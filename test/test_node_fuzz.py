@@ -17,7 +17,7 @@ from std_msgs.msg import Float64
 
 from sm_speed_supervisor import ros_io, stream_io
 from sm_speed_supervisor.node import SupervisorNode
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 DOMAIN_ID = domains.claim()
 NAMES = [f'j{i}' for i in range(6)]

@@ -11,11 +11,11 @@ import os
 import numpy as np
 import pytest
 
-from bringup_scripts.bag import read
+from sm_bag import read
 from bringup_scripts.experiments.graph import RealtimeOptions, run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from puma_sim.node import RealtimeStats
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 DOMAIN_BASE = domains.claim()
 

@@ -24,8 +24,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from bringup_scripts import bag
-from bringup_scripts.launcher import domains
+import sm_bag as bag
+from sm_launch import domains
 
 sys.path.insert(0, str(Path(__file__).parent))
 from test_replay_e2e import START_TIMEOUT, Listener, Proc, child_env, replay_argv  # noqa: E402
@@ -85,7 +85,7 @@ def procs(tmp_path):
 
 
 def record_argv(*args):
-    return [sys.executable, '-m', 'bringup_scripts.tools.recorder', *[str(a) for a in args]]
+    return [sys.executable, '-m', 'sm_bag_transport.record', *[str(a) for a in args]]
 
 
 def wait_output(proc, pattern, timeout=START_TIMEOUT):
@@ -128,7 +128,7 @@ def test_record_all_picks_up_late_topics_info_and_replay(tmp_path, procs):
     assert counts['/early'] == 40 and counts['/late/values'] == 25, counts
     assert [m.msg.data for m in bag.read(out, ['/late/values'])] == [float(i) for i in range(25)]
 
-    info = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.info', out], capture_output=True,
+    info = subprocess.run([sys.executable, '-m', 'sm_bag.cli.info', out], capture_output=True,
                           text=True, timeout=START_TIMEOUT)
     assert info.returncode == 0, info.stderr
     text = info.stdout
@@ -230,7 +230,7 @@ def test_info_of_a_truncated_bag_says_recover(tmp_path):
     (file,) = (tmp_path / 'b').glob('*.mcap')
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(file.read_bytes()[:-40])
-    proc = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.info', cut], capture_output=True,
+    proc = subprocess.run([sys.executable, '-m', 'sm_bag.cli.info', cut], capture_output=True,
                           text=True, timeout=START_TIMEOUT)
     assert proc.returncode == 1
     lines = proc.stderr.strip().splitlines()

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # test/probe.py
 
@@ -89,7 +89,7 @@ def procs():
 
 
 def start_recorder(procs, tmp_path, bag_dir, *extra):
-    argv = [sys.executable, '-m', 'bringup_scripts.tools.recorder', '--output', str(bag_dir),
+    argv = [sys.executable, '-m', 'sm_bag_transport.record', '--output', str(bag_dir),
             '--metadata', f'{RUN_RECORD}=' + json.dumps({'config': '{"case": "fault test"}'})]
     for t in TOPICS:
         argv += ['--topic', t]
@@ -296,7 +296,7 @@ def test_sigkill_loses_only_what_was_not_yet_flushed(tmp_path, procs):
 
     # sm_bag_recover, as a process.
     out = tmp_path / 'recovered'
-    proc = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.recover', str(bag_dir),
+    proc = subprocess.run([sys.executable, '-m', 'sm_bag.cli.recover', str(bag_dir),
                            '--output', str(out)], capture_output=True, text=True, timeout=120,
                           env=env())
     assert proc.returncode == 0, proc.stderr
@@ -347,7 +347,7 @@ def _raw(mcap_file):
 
 def _bad_inputs(tmp_path):
     """name -> path: bags neither sm_analyze nor sm_bag_recover can use."""
-    from bringup_scripts import bag
+    import sm_bag as bag
     good = bag.BagWriter(tmp_path / 'good', chunk_size=1024, fsync=False)
     good.add_metadata(RUN_RECORD, {'config': '{}'})
     good.add_topic('/x', 'std_msgs/msg/Int64', '')
@@ -379,7 +379,7 @@ def _bad_inputs(tmp_path):
 
 def _analyze_only_inputs(tmp_path, data):
     """Valid ROS 2 bags that are no sm_paper run: sm_analyze refuses, sm_bag_recover accepts."""
-    from bringup_scripts import bag
+    import sm_bag as bag
     cases = {}
     (tmp_path / 'cut.mcap').write_bytes(data[:len(data) // 2])
     cases['truncated'] = tmp_path / 'cut.mcap'
@@ -420,7 +420,7 @@ def test_bad_files_give_one_error_line(tmp_path):
     cases, data = _bad_inputs(tmp_path)
     analyze_only = _analyze_only_inputs(tmp_path, data)
     analyze = _command('sm_analyze', 'bringup_scripts.tools.analyze')
-    recover = _command('sm_bag_recover', 'bringup_scripts.tools.recover')
+    recover = _command('sm_bag_recover', 'sm_bag.cli.recover')
     for name, path in {**cases, **analyze_only}.items():
         proc = _run(analyze + [str(path), '--out', str(tmp_path / 'analysis'), '--no-plots'],
                     tmp_path)

@@ -22,8 +22,8 @@ from pathlib import Path
 
 import pytest
 
-from bringup_scripts import bag
-from bringup_scripts.launcher import domains
+import sm_bag as bag
+from sm_launch import domains
 
 DOMAIN_GRAPH = domains.claim(4)
 DOMAIN_REGRESSION = DOMAIN_GRAPH + 1
@@ -101,7 +101,7 @@ def procs(tmp_path):
 
 
 def replay_argv(*args):
-    return [sys.executable, '-m', 'bringup_scripts.tools.replay', *[str(a) for a in args]]
+    return [sys.executable, '-m', 'sm_bag_transport.replay', *[str(a) for a in args]]
 
 
 class Listener:
@@ -571,7 +571,7 @@ def test_bad_inputs_give_one_line_errors(tmp_path):
 
 
 def test_help_documents_every_option():
-    from bringup_scripts.tools.replay import build_parser
+    from sm_bag_transport.replay import build_parser
     proc = subprocess.run(replay_argv('--help'), capture_output=True, text=True, timeout=START_TIMEOUT)
     assert proc.returncode == 0
     for action in build_parser()._actions:

@@ -21,9 +21,9 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 from kinematic_controller.path import HelixPath
-from bringup_scripts.launcher.process import ProcessGroup, graph_environment
+from sm_launch.process import ProcessGroup, graph_environment
 from sm_speed_supervisor import ros_io
 from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES, PERIOD_WINDOW
 from sm_speed_supervisor.supervisor import SlidingModeSupervisor

@@ -3,8 +3,8 @@
 A fresh venv (``python -m venv``) gets only the pinned wheels that ``sm_speed_supervisor``'s
 package.xml asks for (each ``exec_depend`` -> its line of requirements/), the RMW, and the
 package itself, installed from a copy of ``src/sm_speed_supervisor`` (non-editable; its setup.py
-lists no ROS dependencies, hence ``--no-deps``), with the one workspace package it depends on,
-the numpy-only codec ``joint_state_cdr``, installed the same way. No other workspace package may
+lists no ROS dependencies, hence ``--no-deps``), with the two workspace packages it depends on,
+the numpy-only codec ``joint_state_cdr`` and the process runtime ``sm_runtime``, installed the same way. No other workspace package may
 be importable there. Its console script then serves the planar arm of ``examples/planar_arm_node.py``, a
 process of the main venv on the same domain, which must get one path speed per sample, each in
 ``[0, lambda_dot_d]``, and the same numbers as the in-process loop of ``use_from_python.py``.
@@ -21,14 +21,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bringup_scripts.launcher import domains
-from bringup_scripts.launcher.process import ProcessGroup, graph_environment
+from sm_launch import domains
+from sm_launch.process import ProcessGroup, graph_environment
 from catkin_pkg.package import parse_package
 
 ROOT = Path(__file__).resolve().parents[1]
 PRODUCT = 'sm_speed_supervisor'
 #: Workspace packages the product exec_depends on (installed from copies of their sources too).
-PRODUCT_WORKSPACE_DEPENDS = ('joint_state_cdr',)
+PRODUCT_WORKSPACE_DEPENDS = ('joint_state_cdr', 'sm_runtime')
 OTHER_PACKAGES = sorted(p.parent.name for p in (ROOT / 'src').glob('*/package.xml')
                         if p.parent.name not in (PRODUCT, *PRODUCT_WORKSPACE_DEPENDS))
 #: The only RMW available as wheels; rclpy needs one but package.xml names none (any RMW will do).

@@ -25,9 +25,9 @@ from bringup_scripts.experiments.batch import initial_joints, run_batch
 from bringup_scripts.experiments.graph import RECORDED_TOPICS, SUPERVISOR_TOPICS, start_barrier
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS
-from bringup_scripts.bag import BagProgress
-from bringup_scripts.launcher import domains
-from bringup_scripts.launcher.runner import StallWatchdog
+from sm_bag import BagProgress
+from sm_launch import domains
+from sm_launch.runner import StallWatchdog
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from dropin_helpers import START_TIMEOUT, start_processes  # noqa: E402
@@ -89,7 +89,7 @@ def node_argv(name):
 def recorder_argv(bag_dir, config):
     # --depth above a whole run's messages per topic: a recorder stalled by the loaded machine loses none
     # (its KEEP_LAST queue overflowing is a loss this test is not about).
-    argv = [PY, '-m', 'bringup_scripts.tools.recorder', '--output', str(bag_dir), '--use-sim-time', '--depth', '20000',
+    argv = [PY, '-m', 'sm_bag_transport.record', '--output', str(bag_dir), '--use-sim-time', '--depth', '20000',
             '--metadata', f'{RUN_METADATA}={json.dumps({"config": json.dumps(config.to_dict())})}']
     for topic, type_name in dict(RECORDED_TOPICS, **SUPERVISOR_TOPICS).items():
         argv += ['--topic', f'{topic}:{type_name}']
@@ -147,7 +147,7 @@ def run_by_hand(tmp_path, order, domain_id, observe=False):
 
 def missing_samples(bag_dir, n):
     """{topic: sample indices of 0..n-1 (stamp k*Ts) the bag lacks}, for the failure message."""
-    from bringup_scripts.bag import iter_bag
+    from sm_bag import iter_bag
     topics = ['/joint_states', '/joint_speed_desired', '/joint_speed_saturated', '/controller_state', '/path_speed']
     seen = {t: set() for t in topics}
     for item in iter_bag(str(bag_dir), topics[:4]):

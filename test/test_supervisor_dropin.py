@@ -15,7 +15,7 @@ from sm_speed_supervisor import ros_io
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from dropin_helpers import matched, spin_until, start_processes, supervisor_argv  # noqa: E402
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 
 DOMAIN_ID = domains.claim()
 NAMES = [f'arm/j{i}' for i in range(7)]

@@ -14,13 +14,13 @@ import rclpy
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from bringup_scripts.launcher import domains
-from bringup_scripts.launcher.process import graph_environment
-from bringup_scripts.views import layouts
+from sm_launch import domains
+from sm_launch.process import graph_environment
+from sm_view import layouts
 from sm_speed_supervisor import ros_io
 
 DOMAIN_ID = domains.claim()
-LAYOUT_DIR = os.path.join(os.path.dirname(__file__), '..', 'src', 'bringup_scripts', 'layouts')
+LAYOUT_DIR = os.path.join(os.path.dirname(__file__), '..', 'src', 'sm_view', 'layouts')
 
 
 def free_port():
@@ -48,7 +48,7 @@ def viewer(tmp_path, monkeypatch):
     port = free_port()
     log_path = tmp_path / 'sm_view.log'
     log = open(log_path, 'w')
-    proc = subprocess.Popen([sys.executable, '-m', 'bringup_scripts.tools.view', '--port', str(port),
+    proc = subprocess.Popen([sys.executable, '-m', 'sm_view.cli', '--port', str(port),
                              '--topic', 'path_speed'], env=graph_environment(DOMAIN_ID), stdout=log,
                             stderr=subprocess.STDOUT)
     publisher = Publisher()
@@ -112,7 +112,7 @@ def test_busy_port_is_one_line_exit_2(tmp_path):
         s.bind(('127.0.0.1', 0))
         s.listen()
         port = s.getsockname()[1]
-        proc = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.view', '--port', str(port)],
+        proc = subprocess.run([sys.executable, '-m', 'sm_view.cli', '--port', str(port)],
                               env=graph_environment(DOMAIN_ID), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
@@ -120,7 +120,7 @@ def test_busy_port_is_one_line_exit_2(tmp_path):
 
 
 def test_help():
-    proc = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.view', '--help'], capture_output=True,
+    proc = subprocess.run([sys.executable, '-m', 'sm_view.cli', '--help'], capture_output=True,
                           text=True, timeout=60)
     assert proc.returncode == 0 and 'Foxglove' in proc.stdout
 
@@ -128,7 +128,7 @@ def test_help():
 def test_shipped_layout_files_are_the_generated_ones():
     for name, make in layouts.FILES.items():
         with open(os.path.join(LAYOUT_DIR, name)) as f:
-            assert f.read() == make(), f'{name}: run python -m bringup_scripts.views.layouts --write src/bringup_scripts/layouts'
+            assert f.read() == make(), f'{name}: run python -m sm_view.layouts --write src/sm_view/layouts'
     config = json.loads(layouts.FILES['paper.foxglove.json']())
     panels = set(config['configById'])
     placed = set()

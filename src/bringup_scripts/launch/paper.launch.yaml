@@ -71,7 +71,7 @@ launch:
 
 - node:
     if: $(var record)
-    pkg: bringup_scripts
+    pkg: sm_bag_transport
     exec: sm_record
     name: sm_record
     namespace: $(var namespace)

@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from bringup_scripts import bag
+import sm_bag as bag
 from bringup_scripts.experiments import bag_analysis
-from bringup_scripts.bag import recovery
-from bringup_scripts.tools import recover as recover_cli
-from bringup_scripts.bag import BagError
+from sm_bag import recovery
+from sm_bag.cli import recover as recover_cli
+from sm_bag import BagError
 from bringup_scripts.experiments.scenarios import paper_case
 
 JOINTS = ['j1', 'j2', 'j3', 'j4', 'j5', 'j6']

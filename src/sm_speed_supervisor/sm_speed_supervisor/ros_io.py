@@ -23,7 +23,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from . import params_check
-from .dds_profile import use_fastdds_profile
+from sm_runtime.dds_profile import use_fastdds_profile
 
 #: Every per-sample stream: reliable (lock-step loses nothing), volatile, a generous queue.
 STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,

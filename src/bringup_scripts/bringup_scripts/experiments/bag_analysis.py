@@ -16,7 +16,7 @@ import json
 
 import numpy as np
 
-from ..bag import RECOVER_METADATA, BagError, bag_topics, iter_metadata, read
+from sm_bag import RECOVER_METADATA, BagError, bag_topics, iter_metadata, read
 from .scenarios import CaseConfig
 from .trace import Trace
 

@@ -33,11 +33,11 @@ import yaml
 from puma_description import kinematics
 
 from .bag_analysis import RUN_METADATA, trace_from_bag
-from ..launcher import yaml_launch
-from ..launcher.domains import domain_for_run, release
-from ..launcher.process import LaunchError, ProcessGroup, graph_environment
-from ..launcher.runner import DEFAULT_STALL_TIMEOUT, StallWatchdog, start_all, supervise
-from ..launcher.yaml_launch import find_launch_file
+from sm_launch import yaml_launch
+from sm_launch.domains import domain_for_run, release
+from sm_launch.process import LaunchError, ProcessGroup, graph_environment
+from sm_launch.runner import DEFAULT_STALL_TIMEOUT, StallWatchdog, start_all, supervise
+from sm_launch.yaml_launch import find_launch_file
 
 #: Recorded topics and their types.
 RECORDED_TOPICS = {
@@ -142,7 +142,7 @@ def progress_watchdog(bag_dir, stall_timeout):
     one little, and a busy but stuck one a lot. A stalled recorder looks like a stalled run here,
     which in lock-step it is (the bag must hold every sample).
     """
-    from ..bag import BagProgress
+    from sm_bag import BagProgress
     return StallWatchdog(BagProgress(bag_dir, '/controller_state').poll, stall_timeout,
                          f"the controller's samples (/controller_state in {bag_dir})",
                          describe=lambda ns: f'the sample stamped {ns / 1e9:.3f} s')

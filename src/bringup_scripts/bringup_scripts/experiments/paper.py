@@ -20,7 +20,7 @@ from . import report
 from .bag_analysis import EXIT_INCOMPLETE, describe_incomplete
 from .scenarios import CASES, SCENARIOS, select
 from .trace import summarize
-from ..launcher.runner import DEFAULT_STALL_TIMEOUT
+from sm_launch.runner import DEFAULT_STALL_TIMEOUT
 
 
 def stop_intervals(trace, threshold=1e-3):

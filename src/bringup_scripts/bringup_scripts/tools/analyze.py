@@ -10,11 +10,11 @@ import argparse
 import os
 import sys
 
-from ..bag import BagError
+from sm_bag import BagError
 from ..experiments.bag_analysis import EXIT_INCOMPLETE, describe_incomplete, run_config, trace_from_bag
 from ..experiments.paper import write_report
 from ..experiments.trace import summarize
-from . import integrity
+from sm_bag import integrity
 
 
 def _error(message):

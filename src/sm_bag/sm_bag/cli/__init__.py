@@ -1,0 +1,1 @@
+"""The bag command-line verbs: each parses its arguments and calls the library."""

@@ -1,0 +1,2 @@
+"""The launcher: processes with death reports and /dev/shm cleanup, ROS domain allocation, and the
+YAML launch-file runner (sm_launch)."""

@@ -1,0 +1,1 @@
+"""The runtime every process of the workspace runs on (see the modules)."""
