@@ -36,7 +36,7 @@ launch:
     choice: [{value: none}, {value: direct}, {value: directional}]
 - arg:
     name: path_speed_source
-    default: $(if-else $(var supervisor) topic constant)
+    default: $(if $(var supervisor) topic constant)
     description: "where the controller's lambda_dot comes from: topic (the supervisor) or constant (constant_path_speed)"
     choice: [{value: topic}, {value: constant}]
 - arg:

@@ -80,7 +80,10 @@ def test_substitution_grammar():
 
 
 @pytest.mark.parametrize('text, message', [
-    ('$(nope x)', 'unknown substitution $(nope)'),
+    ('$(nope x)', "unknown substitution 'nope', not one of Jazzy's launch"),
+    ('$(if-else a b c)', "unknown substitution 'if-else' (Jazzy's launch has 'if')"),
+    ('$(find_pkg_share x)', "unknown substitution 'find_pkg_share' (Jazzy's launch has 'find-pkg-share')"),
+    ('$(eval 1)', "substitution 'eval' is Jazzy's (launch/launch/substitutions/python_expression.py) but not in"),
     ('$(var)', 'takes 1 to 2 argument'),
     ('$(var a b c)', 'takes 1 to 2 argument'),
     ('$(dirname x)', 'takes 0 argument'),
@@ -94,7 +97,7 @@ def test_substitution_errors(text, message):
         parse_substitutions(text)
 
 
-def test_var_env_dirname_equals_if_else(tmp_path, prefix):
+def test_var_env_dirname_equals_if(tmp_path, prefix):
     procs = evaluate(tmp_path, prefix, """
         launch:
         - arg: {name: robot, default: arm}
@@ -106,7 +109,7 @@ def test_var_env_dirname_equals_if_else(tmp_path, prefix):
             args: >-
               $(var topic) $(var unset fallback) $(env HOME) $(env NOPE 'none here') $(env NOPE '')x
               $(dirname) $(equals $(var robot) arm) $(equals 1 true) $(equals 2.0 2) $(equals a b)
-              $(if-else $(var enabled) yes no) $(if-else 0 yes no) $(if-else false yes)z
+              $(if $(var enabled) yes no) $(if 0 yes no) $(if false yes)z
         """, environ={'HOME': '/home/me'})
     assert procs[0].argv[1:-1] == ['arm_state', 'fallback', '/home/me', 'none here', 'x', str(tmp_path),
                                    'true', 'true', 'true', 'false', 'yes', 'no', 'z']
@@ -123,7 +126,7 @@ def test_missing_var_and_env_are_errors(tmp_path, prefix):
         """)
     assert "is not a bool" in error_of(tmp_path, prefix, """
         launch:
-        - node: {pkg: demo, exec: talker, args: '$(if-else maybe a b)'}
+        - node: {pkg: demo, exec: talker, args: '$(if maybe a b)'}
         """)
 
 
@@ -297,7 +300,7 @@ def test_parameter_errors(tmp_path, prefix):
         launch:
         - node: {pkg: demo, exec: talker, param: [{name: x, value: ['$(env G)', '3.5']}]}
         """, environ={'G': '2.5'})
-    assert "param: unknown attribute 'allow_substs'" in error_of(tmp_path, prefix, """
+    assert "param: attribute 'allow_substs' is Jazzy's" in error_of(tmp_path, prefix, """
         launch:
         - node: {pkg: demo, exec: talker, param: [{from: x.yaml, allow_substs: true}]}
         """)
@@ -309,14 +312,16 @@ def test_parameter_errors(tmp_path, prefix):
 
 @pytest.mark.parametrize('text, message', [
     ('launch:\n- nodes: {exec: x}\n', "unknown tag 'nodes'"),
-    ('launch:\n- node: {exec: x, respawn: "true"}\n', "node: unknown attribute 'respawn'"),
+    ('launch:\n- node: {exec: x, respawn: "true"}\n', "node: attribute 'respawn' is Jazzy's"),
+    ('launch:\n- node: {exec: x, parameters: []}\n', "node: unknown attribute 'parameters' (Jazzy's launch has 'param')"),
+    ('launch:\n- include: {file: x}\n', "tag 'include' is Jazzy's (launch/launch/actions/include_launch_description.py)"),
     ('launch:\n- node: {pkg: demo}\n', "node: missing attribute 'exec'"),
     ('launch:\n- arg: {name: a, default: true}\n', "attribute 'default' must be a string (quote it: 'True')"),
     ('launch:\n- arg: {name: a, default: c, choice: [{value: a}, {value: b}]}\n', "default 'c' is not one of"),
     ('launch:\n- node: {exec: x, remap: [{from: a}]}\n', "node remap: missing attribute 'to'"),
     ('launch:\n- node: {exec: x, on_exit: restart}\n', "on_exit must be 'shutdown'"),
     ('launch:\n- group: {scoped: "false", children: []}\n', "'scoped' must be true or false"),
-    ('launch:\n- node: {exec: "$(bogus)"}\n', 'unknown substitution $(bogus)'),
+    ('launch:\n- node: {exec: "$(bogus)"}\n', "unknown substitution 'bogus'"),
     ('nodes: []\n', "expected one root key 'launch'"),
     ('launch:\n- node: {exec: x\n', 'not YAML'),
 ])

@@ -14,7 +14,8 @@ The subset: ``launch``; ``arg`` (name, default, description, choice); ``let`` (n
 param (name/value, nested, type; ``from:`` a params file), remap, args, ros_args, env, output,
 launch-prefix, on_exit: shutdown); ``if``/``unless`` on each; the substitutions ``$(var NAME
 [DEFAULT])``, ``$(env NAME [DEFAULT])``, ``$(find-pkg-share PKG)``, ``$(dirname)``, ``$(equals A B)``
-and ``$(if-else COND A [B])``. Anything else is a :class:`LaunchFileError` with the file and line.
+and ``$(if COND A [B])``. Every name is Jazzy's, listed with its source file in :mod:`.jazzy_names`;
+anything else is a :class:`LaunchFileError` with the file, the line and the name.
 """
 
 import os
@@ -23,6 +24,8 @@ from dataclasses import dataclass, field
 from typing import Optional
 
 import yaml
+
+from . import jazzy_names
 
 
 class LaunchFileError(ValueError):
@@ -41,9 +44,7 @@ class Substitution:
     args: tuple
 
 
-#: name -> (least, most) number of arguments.
-SUBSTITUTIONS = {'var': (1, 2), 'env': (1, 2), 'find-pkg-share': (1, 1), 'dirname': (0, 0),
-                 'equals': (2, 2), 'if-else': (2, 3)}
+SUBSTITUTIONS = jazzy_names.SUBSTITUTIONS
 _QUOTES = ('"', "'")
 
 
@@ -98,8 +99,9 @@ class _SubstitutionParser:
                       else f'unexpected {self.peek()!r} in $({name}')
         self.pos += 1
         if name not in SUBSTITUTIONS:
-            raise ValueError(f'unknown substitution $({name}) (known: {", ".join(sorted(SUBSTITUTIONS))})')
-        least, most = SUBSTITUTIONS[name]
+            raise ValueError(jazzy_names.refusal('substitution', name, SUBSTITUTIONS,
+                                                 jazzy_names.JAZZY_ONLY_SUBSTITUTIONS))
+        least, most = SUBSTITUTIONS[name].least, SUBSTITUTIONS[name].most
         if not least <= len(args) <= most:
             expected = f'{least}' if least == most else f'{least} to {most}'
             raise ValueError(f'$({name}) takes {expected} argument(s), got {len(args)}')
@@ -178,6 +180,11 @@ def has_substitution(parts):
 
 class _Map(dict):
     line = 0
+    key_lines = {}
+
+    def line_of(self, key):
+        """The line of ``key`` (errors point at the attribute, not at its entity's first line)."""
+        return self.key_lines.get(key, self.line)
 
 
 class _LineLoader(yaml.SafeLoader):
@@ -188,27 +195,20 @@ def _construct_map(loader, node):
     loader.flatten_mapping(node)
     mapping = _Map(loader.construct_pairs(node, deep=True))
     mapping.line = node.start_mark.line + 1
+    mapping.key_lines = {key.value: key.start_mark.line + 1 for key, _value in node.value
+                         if isinstance(key, yaml.ScalarNode)}
     return mapping
 
 
 _LineLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_map)
 
 _CONDITION = ('if', 'unless')
-#: tag -> (required attributes, optional attributes)
-SCHEMA = {
-    'arg': ({'name'}, {'default', 'description', 'choice', *_CONDITION}),
-    'let': ({'name', 'value'}, set(_CONDITION)),
-    'group': (set(), {'scoped', 'forwarding', 'keep', 'children', *_CONDITION}),
-    'node': ({'exec'}, {'pkg', 'exec_name', 'name', 'namespace', 'param', 'remap', 'args', 'ros_args', 'env',
-                        'output', 'launch-prefix', 'on_exit', *_CONDITION}),
-}
-#: Attributes that hold a list of sub-entities, and the keys each of those takes (required, optional).
-LISTS = {'choice': ({'value'}, set()), 'remap': ({'from', 'to'}, set()), 'env': ({'name', 'value'}, set()),
-         'keep': ({'name', 'value'}, set())}
-PARAM_TYPES = {'str': str, 'bool': bool, 'int': int, 'float': float, 'list_of_str': (list, str),
-               'list_of_bool': (list, bool), 'list_of_int': (list, int), 'list_of_float': (list, float),
-               'yaml': None}
-OUTPUTS = ('screen', 'log', 'both')
+#: tag -> its names (jazzy_names.Tag: attributes, required ones, Jazzy's others)
+SCHEMA = jazzy_names.TAGS
+#: Attributes that hold a list of sub-entities, and the names of those.
+LISTS = jazzy_names.SUB_ENTITIES
+PARAM_TYPES = jazzy_names.PARAM_TYPES
+OUTPUTS = jazzy_names.OUTPUTS
 
 
 @dataclass
@@ -338,9 +338,7 @@ def load(path):
         raise checker.error(0, "expected one root key 'launch'")
     root = tree['launch']
     if isinstance(root, dict):
-        extra = set(root) - {'children'}
-        if extra:
-            raise checker.error(root.line, f"launch: unknown attribute '{sorted(extra)[0]}'")
+        _check_keys(checker, root.line, 'launch', root, jazzy_names.ROOT)
         root = root.get('children', [])
     checker.entities = _check_children(checker, root, getattr(tree, 'line', 1), 'launch')
     return checker
@@ -372,61 +370,64 @@ def _string(lf, line, tag, key, value):
 
 
 def _sub_list(lf, line, tag, key, value):
-    required, optional = LISTS[key]
     if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
         raise lf.error(line, f"{tag}: attribute '{key}' must be a list of mappings")
     out = []
     for entry in value:
-        eline = getattr(entry, 'line', line)
-        _check_keys(lf, eline, f'{tag} {key}', entry, required, optional)
-        out.append({k: (v if key == 'choice' else _string(lf, eline, f'{tag} {key}', k, v))
+        _check_keys(lf, getattr(entry, 'line', line), f'{tag} {key}', entry, LISTS[key])
+        out.append({k: (v if key == 'choice' else _string(lf, _line_of(entry, k, line), f'{tag} {key}', k, v))
                     for k, v in entry.items()})
     return out
 
 
-def _check_keys(lf, line, tag, body, required, optional):
+def _line_of(body, key, line):
+    return body.line_of(key) if isinstance(body, _Map) else line
+
+
+def _check_keys(lf, line, tag, body, names):
+    """Every key of ``body`` one of ``names`` (a jazzy_names.Tag), its required ones present."""
     for key in body:
-        if key not in required | optional:
-            allowed = ', '.join(sorted(required | optional))
-            raise lf.error(line, f"{tag}: unknown attribute '{key}' (allowed: {allowed})")
-    for key in sorted(required):
+        if key not in names.attributes:
+            raise lf.error(_line_of(body, key, line),
+                           f'{tag}: ' + jazzy_names.refusal('attribute', key, names.attributes, names.jazzy_only))
+    for key in sorted(names.required):
         if key not in body:
             raise lf.error(line, f"{tag}: missing attribute '{key}'")
 
 
 def _check_entity(lf, tag, body, line):
     if tag not in SCHEMA:
-        raise lf.error(line, f"unknown tag '{tag}' (supported: {', '.join(sorted(SCHEMA))})")
+        raise lf.error(line, jazzy_names.refusal('tag', tag, SCHEMA, jazzy_names.JAZZY_ONLY_TAGS))
     if tag == 'group' and isinstance(body, list):
         body = {'children': body}
     if not isinstance(body, dict):
         raise lf.error(line, f'{tag}: expected a mapping of attributes')
     line = getattr(body, 'line', line)
-    required, optional = SCHEMA[tag]
-    _check_keys(lf, line, tag, body, required, optional)
+    _check_keys(lf, line, tag, body, SCHEMA[tag])
     if 'if' in body and 'unless' in body:
         raise lf.error(line, f"{tag}: 'if' and 'unless' cannot be used together")
     attrs, children = {}, []
     for key, value in body.items():
+        kline = _line_of(body, key, line)
         if key in _CONDITION or key in ('name', 'value', 'default', 'exec', 'pkg', 'exec_name', 'namespace',
                                         'args', 'ros_args', 'output', 'launch-prefix'):
-            attrs[key] = _string(lf, line, tag, key, value)
+            attrs[key] = _string(lf, kline, tag, key, value)
         elif key == 'description':
-            attrs[key] = _unescape(_plain(lf, line, tag, key, value))
+            attrs[key] = _unescape(_plain(lf, kline, tag, key, value))
         elif key in ('scoped', 'forwarding'):
             if not isinstance(value, bool):
-                raise lf.error(line, f"{tag}: attribute '{key}' must be true or false")
+                raise lf.error(kline, f"{tag}: attribute '{key}' must be true or false")
             attrs[key] = value
         elif key == 'on_exit':
-            if value != 'shutdown':
-                raise lf.error(line, f"{tag}: on_exit must be 'shutdown' (the only action launch has), got {value!r}")
+            if value not in jazzy_names.ON_EXIT:
+                raise lf.error(kline, f"{tag}: on_exit must be 'shutdown' (the only action launch has), got {value!r}")
             attrs[key] = value
         elif key in LISTS:
-            attrs[key] = _sub_list(lf, line, tag, key, value)
+            attrs[key] = _sub_list(lf, kline, tag, key, value)
         elif key == 'param':
-            attrs[key] = _check_params(lf, line, value, top=True)
+            attrs[key] = _check_params(lf, kline, value, top=True)
         elif key == 'children':
-            children = _check_children(lf, value, line, tag)
+            children = _check_children(lf, value, kline, tag)
     if tag == 'arg':
         name = attrs['name']
         if has_substitution(name):
@@ -472,11 +473,11 @@ def _check_params(lf, line, value, top):
     for entry in value:
         eline = getattr(entry, 'line', line)
         if top and 'from' in entry:
-            _check_keys(lf, eline, 'param', entry, {'from'}, set())
-            params.append({'from': _string(lf, eline, 'param', 'from', entry['from'])})
+            _check_keys(lf, eline, 'param', entry, jazzy_names.PARAM_FILE)
+            params.append({'from': _string(lf, _line_of(entry, 'from', eline), 'param', 'from', entry['from'])})
             continue
-        _check_keys(lf, eline, 'param', entry, {'name'}, {'value', 'type', 'param'})
-        param = {'name': _string(lf, eline, 'param', 'name', entry['name']), 'line': eline}
+        _check_keys(lf, eline, 'param', entry, jazzy_names.PARAM_VALUE)
+        param = {'name': _string(lf, _line_of(entry, 'name', eline), 'param', 'name', entry['name']), 'line': eline}
         if 'param' in entry:
             if 'value' in entry or 'type' in entry:
                 raise lf.error(eline, "param: nested 'param' excludes 'value' and 'type'")
@@ -487,7 +488,7 @@ def _check_params(lf, line, value, top):
             if 'type' in entry and entry['type'] not in PARAM_TYPES:
                 raise lf.error(eline, f"param: unknown type {entry['type']!r} (one of {', '.join(PARAM_TYPES)})")
             param['type'] = entry.get('type')
-            param['value'] = _check_param_value(lf, eline, entry['value'])
+            param['value'] = _check_param_value(lf, _line_of(entry, 'value', eline), entry['value'])
         params.append(param)
     return params
 
@@ -605,12 +606,12 @@ class _Evaluation:
                 out.append(os.path.dirname(self.lf.path))
             elif part.name == 'equals':
                 out.append(str(_equals(self.sub(args[0], configs), self.sub(args[1], configs))).lower())
-            elif part.name == 'if-else':
+            elif part.name == 'if':  # launch's IfElseSubstitution
                 condition = self.sub(args[0], configs)
                 try:
                     truth = _typed_value(condition, 'bool')
                 except ValueError:
-                    raise self.fail(f'$(if-else): condition {condition!r} is not a bool') from None
+                    raise self.fail(f'$(if): condition {condition!r} is not a bool') from None
                 chosen = args[1] if truth else (args[2] if len(args) == 3 else ('',))
                 out.append(self.sub(chosen, configs))
         return ''.join(out)
