@@ -66,6 +66,18 @@ def test_sm_launch_help_show_args_print_and_bad_input(tmp_path):
         assert len(lines) == 1 and lines[0].startswith('sm_launch: error: ') and message in lines[0], proc.stderr
 
 
+def test_sm_launch_refuses_a_substitution_jazzy_does_not_have(tmp_path):
+    # $(if-else) is not Jazzy's ($(if) is): ros2 launch fails on it, so sm_launch must too, before any start
+    path = tmp_path / 'old.launch.yaml'
+    path.write_text("launch:\n- arg:\n    name: a\n    default: $(if-else $(var b) x y)\n"
+                    "- node: {pkg: sm_speed_supervisor, exec: sm_speed_supervisor}\n")
+    proc = subprocess.run(SM_LAUNCH + [str(path), '--log-dir', str(tmp_path / 'logs')], capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 2 and proc.stdout == ''
+    assert proc.stderr.splitlines() == [f"sm_launch: error: {path}:4: arg: attribute 'default': "
+                                        "unknown substitution 'if-else' (Jazzy's launch has 'if')"]
+
+
 @pytest.mark.slow
 def test_paper_launch_runs_regular_case4_equal_to_the_batch_engine(tmp_path):
     from bringup_scripts.experiments.bag_analysis import trace_from_bag

@@ -72,13 +72,13 @@ def check_names(launch_git, launch_ros_git, ref):
         for attribute, path in {**names.attributes, **names.jazzy_only}.items():
             needle = f"'{attribute}'" if attribute == 'children' else f"get_attr('{attribute}'"
             expect(path, needle, f'{tag} attribute')
-    for found, known, kind in ((git_grep(launch_git, ref, r"@expose_substitution\('([^']+)'\)"), subs, 'substitution'),
-                               (git_grep(launch_ros_git, ref, r"@expose_substitution\('([^']+)'\)"), subs, 'substitution'),
-                               (git_grep(launch_git, ref, r"@expose_action\('([^']+)'\)"), tags, 'tag'),
-                               (git_grep(launch_ros_git, ref, r"@expose_action\('([^']+)'\)"), tags, 'tag')):
-        for name, path in sorted(found.items()):
-            if name not in known:
-                problems.append(f"{kind} '{name}' ({path}) is missing from jazzy_names")
+    exposed = ((r"@expose_substitution\('([^']+)'\)", subs, 'substitution'),
+               (r"@expose_action\('([^']+)'\)", tags, 'tag'))
+    for pattern, known, kind in exposed:
+        for git in (launch_git, launch_ros_git):
+            for name, path in sorted(git_grep(git, ref, pattern).items()):
+                if name not in known:
+                    problems.append(f"{kind} '{name}' ({path}) is missing from jazzy_names")
     for repo, git in (('ros2/launch', launch_git), ('ros2/launch_ros', launch_ros_git)):
         package = repo.split('/')[1]
         version = re.search(r'<version>([^<]+)</version>', git_show(git, ref, f'{package}/package.xml')).group(1)

@@ -4,15 +4,19 @@ Every tag, attribute, substitution and condition of the subset, the command line
 the parameters files, and the one-line errors. The shipped launch files are loaded from the sources.
 """
 
+import glob
 import os
+import re
 import stat
 import textwrap
 
 import pytest
 import yaml
 
+from bringup_scripts.launcher import jazzy_names
 from bringup_scripts.launcher.yaml_launch import (
-    LaunchFileError, Substitution, find_launch_file, load, parse_launch_arguments, parse_substitutions)
+    SCHEMA, SUBSTITUTIONS, LaunchFileError, Substitution, find_launch_file, load, parse_launch_arguments,
+    parse_substitutions)
 
 SRC = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -313,8 +317,10 @@ def test_parameter_errors(tmp_path, prefix):
 @pytest.mark.parametrize('text, message', [
     ('launch:\n- nodes: {exec: x}\n', "unknown tag 'nodes'"),
     ('launch:\n- node: {exec: x, respawn: "true"}\n', "node: attribute 'respawn' is Jazzy's"),
-    ('launch:\n- node: {exec: x, parameters: []}\n', "node: unknown attribute 'parameters' (Jazzy's launch has 'param')"),
-    ('launch:\n- include: {file: x}\n', "tag 'include' is Jazzy's (launch/launch/actions/include_launch_description.py)"),
+    ('launch:\n- node: {exec: x, parameters: []}\n',
+     "node: unknown attribute 'parameters' (Jazzy's launch has 'param')"),
+    ('launch:\n- include: {file: x}\n',
+     "tag 'include' is Jazzy's (launch/launch/actions/include_launch_description.py)"),
     ('launch:\n- node: {pkg: demo}\n', "node: missing attribute 'exec'"),
     ('launch:\n- arg: {name: a, default: true}\n', "attribute 'default' must be a string (quote it: 'True')"),
     ('launch:\n- arg: {name: a, default: c, choice: [{value: a}, {value: b}]}\n', "default 'c' is not one of"),
@@ -354,6 +360,96 @@ def test_launch_arguments_and_finding_files(prefix):
     assert find_launch_file('demo', 'deep.launch.yaml', share).endswith('launch/sub/deep.launch.yaml')
     with pytest.raises(LaunchFileError, match="file 'none.launch.yaml' not found in package 'demo'"):
         find_launch_file('demo', 'none.launch.yaml', share)
+
+
+# --- Jazzy's names ----------------------------------------------------------------------------------
+
+def test_the_names_table_cites_a_jazzy_source_for_every_name():
+    tables = [(n, s.source) for n, s in jazzy_names.SUBSTITUTIONS.items()]
+    tables += list(jazzy_names.JAZZY_ONLY_SUBSTITUTIONS.items()) + list(jazzy_names.JAZZY_ONLY_TAGS.items())
+    for tag in [*jazzy_names.TAGS.values(), *jazzy_names.SUB_ENTITIES.values(), jazzy_names.ROOT,
+                jazzy_names.PARAM_FILE, jazzy_names.PARAM_VALUE]:
+        tables += [('tag', tag.source), *tag.attributes.items(), *tag.jazzy_only.items()]
+        assert tag.required <= set(tag.attributes) and not set(tag.attributes) & set(tag.jazzy_only)
+    for name, source in tables:
+        assert source.split('/')[0] in ('launch', 'launch_yaml', 'launch_ros') and source.endswith('.py'), name
+    assert not set(jazzy_names.SUBSTITUTIONS) & set(jazzy_names.JAZZY_ONLY_SUBSTITUTIONS)
+    assert not set(jazzy_names.TAGS) & set(jazzy_names.JAZZY_ONLY_TAGS)
+    # the launcher reads its vocabulary from the table, nowhere else
+    assert SUBSTITUTIONS is jazzy_names.SUBSTITUTIONS and SCHEMA is jazzy_names.TAGS
+
+
+def names_outside_jazzy(path):
+    """Strict Jazzy mode, read apart from the launcher: every tag, attribute and ``$(name`` of the
+    raw YAML that Jazzy's launch (jazzy_names.all_jazzy_names) does not have."""
+    jazzy = jazzy_names.all_jazzy_names()
+    with open(path, encoding='utf-8') as f:
+        text = f.read()
+    outside = [('substitution', name) for name in re.findall(r'(?<!\\)\$\(([A-Za-z][\w-]*)', text)
+               if name not in jazzy['substitution']]
+
+    def attributes(owner, body):
+        for key, value in body.items():
+            if key not in jazzy['attribute'][owner]:
+                outside.append(('attribute', f'{owner}.{key}'))
+            elif key == 'children':
+                entities(value)
+            elif isinstance(value, list) and value and isinstance(value[0], dict):
+                for entry in value:
+                    attributes(key, entry)
+
+    def entities(items):
+        for item in items or []:
+            (tag, body), = item.items()
+            if tag not in jazzy['tag']:
+                outside.append(('tag', tag))
+            elif isinstance(body, list):
+                entities(body)
+            elif tag in jazzy['attribute']:
+                attributes(tag, body)
+
+    root = yaml.safe_load(text)['launch']
+    if isinstance(root, dict):
+        attributes('launch', root)
+    else:
+        entities(root)
+    return outside
+
+
+SHIPPED = sorted(glob.glob(os.path.join(SRC, '*', 'launch', '*.launch.yaml')))
+
+
+def test_every_shipped_launch_file_is_found():
+    assert [os.path.relpath(p, SRC) for p in SHIPPED] == [
+        'bringup_scripts/launch/paper.launch.yaml', 'sm_speed_supervisor/launch/supervisor.launch.yaml']
+
+
+@pytest.mark.parametrize('path', SHIPPED, ids=os.path.basename)
+def test_shipped_launch_files_use_only_jazzy_names(path):
+    load(path)  # the launcher accepts nothing outside the table
+    assert names_outside_jazzy(path) == []
+
+
+def test_the_strict_check_finds_names_outside_jazzy(tmp_path):
+    path = tmp_path / 'foreign.launch.yaml'
+    path.write_text(textwrap.dedent("""\
+        launch:
+        - arg: {name: a, default: '$(if-else $(var b) x y)'}
+        - nodes: {exec: x}
+        - node: {exec: x, parameters: [], remap: [{from: a, to: b, when: c}]}
+        - group: [{let: {name: c, value: '$(optenv C) \\$(escaped)'}}]
+        """))
+    assert names_outside_jazzy(path) == [('substitution', 'if-else'), ('substitution', 'optenv'), ('tag', 'nodes'),
+                                         ('attribute', 'node.parameters'), ('attribute', 'remap.when')]
+
+
+def test_refusals_name_the_line_and_jazzys_spelling(tmp_path):
+    path = tmp_path / 'old.launch.yaml'
+    path.write_text("launch:\n- arg:\n    name: a\n    description: x\n    default: $(if-else $(var b) x y)\n")
+    with pytest.raises(LaunchFileError) as info:
+        load(path)
+    assert str(info.value) == (f"{path}:5: arg: attribute 'default': unknown substitution 'if-else' "
+                               "(Jazzy's launch has 'if')")
 
 
 # --- the shipped launch files ------------------------------------------------------------------------
