@@ -180,11 +180,7 @@ def has_substitution(parts):
 
 class _Map(dict):
     line = 0
-    key_lines = {}
-
-    def line_of(self, key):
-        """The line of ``key`` (errors point at the attribute, not at its entity's first line)."""
-        return self.key_lines.get(key, self.line)
+    key_lines = {}  #: key -> its line: errors point at the attribute, not at its entity's first line
 
 
 class _LineLoader(yaml.SafeLoader):
@@ -381,7 +377,8 @@ def _sub_list(lf, line, tag, key, value):
 
 
 def _line_of(body, key, line):
-    return body.line_of(key) if isinstance(body, _Map) else line
+    """The line of ``body``'s ``key`` (``line`` for a mapping read without lines)."""
+    return body.key_lines.get(key, body.line) if isinstance(body, _Map) else line
 
 
 def _check_keys(lf, line, tag, body, names):
