@@ -4,6 +4,8 @@
         in the Jazzy source file it cites (``@expose_action``/``@expose_substitution``, ``get_attr``),
         and every name Jazzy exposes is in the table; the git directories of ros2/launch and
         ros2/launch_ros, read at branch --ref (default jazzy). Exit 1 on a mismatch.
+  substitutions   the same substitution texts performed by Jazzy's launch and by sm_launch's
+        evaluator ($(if), $(equals), $(var), $(env), $(dirname), escapes); exit 1 if one differs.
   run FILE [NAME:=VALUE ...]   run FILE under Jazzy's ``launch.LaunchService`` as ``ros2 launch`` does
         (launch, launch_yaml, launch_ros importable: PYTHONPATH), on the caller's ROS_DOMAIN_ID
         or a free one of the workspace's allocator; exit code: the launch's.
@@ -87,6 +89,30 @@ def check_names(launch_git, launch_ros_git, ref):
     return problems
 
 
+#: Texts whose values must be the same under both launchers (launch configuration s = 'false', file /d/f).
+SUBSTITUTION_TEXTS = [
+    '$(if true a b)', '$(if 0 a b)', '$(if False a)', '$(if 1 a)', '$(if yes a b)', '$(if $(var s) topic constant)',
+    '$(equals 1 true)', '$(equals 2.0 2)', '$(equals a b)', '$(equals $(var s) false)', '$(var s)', '$(var nope d)',
+    "$(env NOPE_UNSET 'x y')", '$(env HOME)', 'a\\$(b)', '$(dirname)']
+
+
+def compare_substitutions():
+    """``[(text, Jazzy's value, sm_launch's value)]`` for :data:`SUBSTITUTION_TEXTS`."""
+    from launch import LaunchContext
+    from launch.frontend import Parser
+    from launch.utilities import perform_substitutions
+
+    # the launcher's own evaluator, so that the comparison is of the code sm_launch runs
+    from bringup_scripts.launcher.yaml_launch import LaunchFile, _Evaluation, parse_substitutions
+
+    context = LaunchContext()
+    context.launch_configurations['s'] = 'false'
+    context.extend_locals({'current_launch_file_directory': '/d'})
+    ours = _Evaluation(LaunchFile('/d/f.launch.yaml', []), os.environ, None, None, None)
+    return [(text, perform_substitutions(context, Parser().parse_substitution(text)),
+             ours.sub(parse_substitutions(text), {'s': 'false'})) for text in SUBSTITUTION_TEXTS]
+
+
 def run_launch(path, arguments):
     """``ros2 launch``'s own steps (ros2launch.api.launch_a_launch_file) with Jazzy's launch."""
     import launch
@@ -113,6 +139,7 @@ def main(argv=None):
     names.add_argument('--launch-git', required=True, metavar='DIR', help='git directory of ros2/launch')
     names.add_argument('--launch-ros-git', required=True, metavar='DIR', help='git directory of ros2/launch_ros')
     names.add_argument('--ref', default='jazzy', help='branch or commit to read (default jazzy)')
+    verbs.add_parser('substitutions', help="perform the same substitutions with Jazzy's launch and sm_launch's")
     run = verbs.add_parser('run', help='run a launch file under Jazzy\'s launch')
     run.add_argument('file', help='the launch file')
     run.add_argument('arguments', nargs='*', metavar='NAME:=VALUE')
@@ -129,14 +156,20 @@ def main(argv=None):
             print(line)
         print(f'{len(problems)} mismatch(es) between jazzy_names and {args.ref}')
         return 1 if problems else 0
+    try:
+        from launch import LaunchService  # noqa: F401 (src/<pkg>/launch/ folders read as a namespace "launch")
+    except ImportError:
+        parser.error("Jazzy's launch is not importable: put its install directory on PYTHONPATH")
+    if args.verb == 'substitutions':
+        rows = compare_substitutions()
+        for text, jazzy, ours in rows:
+            print(f'{text!r:36} jazzy {jazzy!r:12} sm_launch {ours!r:12} {"same" if jazzy == ours else "DIFFERENT"}')
+        print(f'{sum(j == o for _t, j, o in rows)}/{len(rows)} the same')
+        return 0 if all(j == o for _t, j, o in rows) else 1
     if not os.path.isfile(args.file):
         parser.error(f'{args.file}: no such file')
     if any(':=' not in a for a in args.arguments):
         parser.error('launch arguments are NAME:=VALUE')
-    try:
-        import launch  # noqa: F401
-    except ImportError:
-        parser.error("Jazzy's launch is not importable: put its install directory on PYTHONPATH")
     return run_launch(args.file, args.arguments)
 
 
