@@ -4,15 +4,19 @@ Every tag, attribute, substitution and condition of the subset, the command line
 the parameters files, and the one-line errors. The shipped launch files are loaded from the sources.
 """
 
+import glob
 import os
+import re
 import stat
 import textwrap
 
 import pytest
 import yaml
 
+from sm_launch import jazzy_names
 from sm_launch.yaml_launch import (
-    LaunchFileError, Substitution, find_launch_file, load, parse_launch_arguments, parse_substitutions)
+    SCHEMA, SUBSTITUTIONS, LaunchFileError, Substitution, find_launch_file, load, parse_launch_arguments,
+    parse_substitutions)
 
 SRC = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -80,7 +84,10 @@ def test_substitution_grammar():
 
 
 @pytest.mark.parametrize('text, message', [
-    ('$(nope x)', 'unknown substitution $(nope)'),
+    ('$(nope x)', "unknown substitution 'nope', not one of Jazzy's launch"),
+    ('$(if-else a b c)', "unknown substitution 'if-else' (Jazzy's launch has 'if')"),
+    ('$(find_pkg_share x)', "unknown substitution 'find_pkg_share' (Jazzy's launch has 'find-pkg-share')"),
+    ('$(eval 1)', "substitution 'eval' is Jazzy's (launch/launch/substitutions/python_expression.py) but not in"),
     ('$(var)', 'takes 1 to 2 argument'),
     ('$(var a b c)', 'takes 1 to 2 argument'),
     ('$(dirname x)', 'takes 0 argument'),
@@ -94,7 +101,7 @@ def test_substitution_errors(text, message):
         parse_substitutions(text)
 
 
-def test_var_env_dirname_equals_if_else(tmp_path, prefix):
+def test_var_env_dirname_equals_if(tmp_path, prefix):
     procs = evaluate(tmp_path, prefix, """
         launch:
         - arg: {name: robot, default: arm}
@@ -106,7 +113,7 @@ def test_var_env_dirname_equals_if_else(tmp_path, prefix):
             args: >-
               $(var topic) $(var unset fallback) $(env HOME) $(env NOPE 'none here') $(env NOPE '')x
               $(dirname) $(equals $(var robot) arm) $(equals 1 true) $(equals 2.0 2) $(equals a b)
-              $(if-else $(var enabled) yes no) $(if-else 0 yes no) $(if-else false yes)z
+              $(if $(var enabled) yes no) $(if 0 yes no) $(if false yes)z
         """, environ={'HOME': '/home/me'})
     assert procs[0].argv[1:-1] == ['arm_state', 'fallback', '/home/me', 'none here', 'x', str(tmp_path),
                                    'true', 'true', 'true', 'false', 'yes', 'no', 'z']
@@ -123,7 +130,7 @@ def test_missing_var_and_env_are_errors(tmp_path, prefix):
         """)
     assert "is not a bool" in error_of(tmp_path, prefix, """
         launch:
-        - node: {pkg: demo, exec: talker, args: '$(if-else maybe a b)'}
+        - node: {pkg: demo, exec: talker, args: '$(if maybe a b)'}
         """)
 
 
@@ -297,7 +304,7 @@ def test_parameter_errors(tmp_path, prefix):
         launch:
         - node: {pkg: demo, exec: talker, param: [{name: x, value: ['$(env G)', '3.5']}]}
         """, environ={'G': '2.5'})
-    assert "param: unknown attribute 'allow_substs'" in error_of(tmp_path, prefix, """
+    assert "param: attribute 'allow_substs' is Jazzy's" in error_of(tmp_path, prefix, """
         launch:
         - node: {pkg: demo, exec: talker, param: [{from: x.yaml, allow_substs: true}]}
         """)
@@ -309,14 +316,18 @@ def test_parameter_errors(tmp_path, prefix):
 
 @pytest.mark.parametrize('text, message', [
     ('launch:\n- nodes: {exec: x}\n', "unknown tag 'nodes'"),
-    ('launch:\n- node: {exec: x, respawn: "true"}\n', "node: unknown attribute 'respawn'"),
+    ('launch:\n- node: {exec: x, respawn: "true"}\n', "node: attribute 'respawn' is Jazzy's"),
+    ('launch:\n- node: {exec: x, parameters: []}\n',
+     "node: unknown attribute 'parameters' (Jazzy's launch has 'param')"),
+    ('launch:\n- include: {file: x}\n',
+     "tag 'include' is Jazzy's (launch/launch/actions/include_launch_description.py)"),
     ('launch:\n- node: {pkg: demo}\n', "node: missing attribute 'exec'"),
     ('launch:\n- arg: {name: a, default: true}\n', "attribute 'default' must be a string (quote it: 'True')"),
     ('launch:\n- arg: {name: a, default: c, choice: [{value: a}, {value: b}]}\n', "default 'c' is not one of"),
     ('launch:\n- node: {exec: x, remap: [{from: a}]}\n', "node remap: missing attribute 'to'"),
     ('launch:\n- node: {exec: x, on_exit: restart}\n', "on_exit must be 'shutdown'"),
     ('launch:\n- group: {scoped: "false", children: []}\n', "'scoped' must be true or false"),
-    ('launch:\n- node: {exec: "$(bogus)"}\n', 'unknown substitution $(bogus)'),
+    ('launch:\n- node: {exec: "$(bogus)"}\n', "unknown substitution 'bogus'"),
     ('nodes: []\n', "expected one root key 'launch'"),
     ('launch:\n- node: {exec: x\n', 'not YAML'),
 ])
@@ -349,6 +360,96 @@ def test_launch_arguments_and_finding_files(prefix):
     assert find_launch_file('demo', 'deep.launch.yaml', share).endswith('launch/sub/deep.launch.yaml')
     with pytest.raises(LaunchFileError, match="file 'none.launch.yaml' not found in package 'demo'"):
         find_launch_file('demo', 'none.launch.yaml', share)
+
+
+# --- Jazzy's names ----------------------------------------------------------------------------------
+
+def test_the_names_table_cites_a_jazzy_source_for_every_name():
+    tables = [(n, s.source) for n, s in jazzy_names.SUBSTITUTIONS.items()]
+    tables += list(jazzy_names.JAZZY_ONLY_SUBSTITUTIONS.items()) + list(jazzy_names.JAZZY_ONLY_TAGS.items())
+    for tag in [*jazzy_names.TAGS.values(), *jazzy_names.SUB_ENTITIES.values(), jazzy_names.ROOT,
+                jazzy_names.PARAM_FILE, jazzy_names.PARAM_VALUE]:
+        tables += [('tag', tag.source), *tag.attributes.items(), *tag.jazzy_only.items()]
+        assert tag.required <= set(tag.attributes) and not set(tag.attributes) & set(tag.jazzy_only)
+    for name, source in tables:
+        assert source.split('/')[0] in ('launch', 'launch_yaml', 'launch_ros') and source.endswith('.py'), name
+    assert not set(jazzy_names.SUBSTITUTIONS) & set(jazzy_names.JAZZY_ONLY_SUBSTITUTIONS)
+    assert not set(jazzy_names.TAGS) & set(jazzy_names.JAZZY_ONLY_TAGS)
+    # the launcher reads its vocabulary from the table, nowhere else
+    assert SUBSTITUTIONS is jazzy_names.SUBSTITUTIONS and SCHEMA is jazzy_names.TAGS
+
+
+def names_outside_jazzy(path):
+    """Strict Jazzy mode, read apart from the launcher: every tag, attribute and ``$(name`` of the
+    raw YAML that Jazzy's launch (jazzy_names.all_jazzy_names) does not have."""
+    jazzy = jazzy_names.all_jazzy_names()
+    with open(path, encoding='utf-8') as f:
+        text = f.read()
+    outside = [('substitution', name) for name in re.findall(r'(?<!\\)\$\(([A-Za-z][\w-]*)', text)
+               if name not in jazzy['substitution']]
+
+    def attributes(owner, body):
+        for key, value in body.items():
+            if key not in jazzy['attribute'][owner]:
+                outside.append(('attribute', f'{owner}.{key}'))
+            elif key == 'children':
+                entities(value)
+            elif isinstance(value, list) and value and isinstance(value[0], dict):
+                for entry in value:
+                    attributes(key, entry)
+
+    def entities(items):
+        for item in items or []:
+            (tag, body), = item.items()
+            if tag not in jazzy['tag']:
+                outside.append(('tag', tag))
+            elif isinstance(body, list):
+                entities(body)
+            elif tag in jazzy['attribute']:
+                attributes(tag, body)
+
+    root = yaml.safe_load(text)['launch']
+    if isinstance(root, dict):
+        attributes('launch', root)
+    else:
+        entities(root)
+    return outside
+
+
+SHIPPED = sorted(glob.glob(os.path.join(SRC, '*', 'launch', '*.launch.yaml')))
+
+
+def test_every_shipped_launch_file_is_found():
+    assert [os.path.relpath(p, SRC) for p in SHIPPED] == [
+        'bringup_scripts/launch/paper.launch.yaml', 'sm_speed_supervisor/launch/supervisor.launch.yaml']
+
+
+@pytest.mark.parametrize('path', SHIPPED, ids=os.path.basename)
+def test_shipped_launch_files_use_only_jazzy_names(path):
+    load(path)  # the launcher accepts nothing outside the table
+    assert names_outside_jazzy(path) == []
+
+
+def test_the_strict_check_finds_names_outside_jazzy(tmp_path):
+    path = tmp_path / 'foreign.launch.yaml'
+    path.write_text(textwrap.dedent("""\
+        launch:
+        - arg: {name: a, default: '$(if-else $(var b) x y)'}
+        - nodes: {exec: x}
+        - node: {exec: x, parameters: [], remap: [{from: a, to: b, when: c}]}
+        - group: [{let: {name: c, value: '$(optenv C) \\$(escaped)'}}]
+        """))
+    assert names_outside_jazzy(path) == [('substitution', 'if-else'), ('substitution', 'optenv'), ('tag', 'nodes'),
+                                         ('attribute', 'node.parameters'), ('attribute', 'remap.when')]
+
+
+def test_refusals_name_the_line_and_jazzys_spelling(tmp_path):
+    path = tmp_path / 'old.launch.yaml'
+    path.write_text("launch:\n- arg:\n    name: a\n    description: x\n    default: $(if-else $(var b) x y)\n")
+    with pytest.raises(LaunchFileError) as info:
+        load(path)
+    assert str(info.value) == (f"{path}:5: arg: attribute 'default': unknown substitution 'if-else' "
+                               "(Jazzy's launch has 'if')")
 
 
 # --- the shipped launch files ------------------------------------------------------------------------
