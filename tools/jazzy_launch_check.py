@@ -1,6 +1,6 @@
 """Check the launch vocabulary and the shipped launch files against ROS 2 Jazzy's real launch (a manual check).
 
-  names --launch-git DIR --launch-ros-git DIR   every name of bringup_scripts.launcher.jazzy_names is
+  names --launch-git DIR --launch-ros-git DIR   every name of sm_launch.jazzy_names is
         in the Jazzy source file it cites (``@expose_action``/``@expose_substitution``, ``get_attr``),
         and every name Jazzy exposes is in the table; the git directories of ros2/launch and
         ros2/launch_ros, read at branch --ref (default jazzy). Exit 1 on a mismatch.
@@ -20,7 +20,7 @@ import signal
 import subprocess
 import sys
 
-from bringup_scripts.launcher import domains, jazzy_names
+from sm_launch import domains, jazzy_names
 
 
 def git_show(git_dir, ref, path):
@@ -103,7 +103,7 @@ def compare_substitutions():
     from launch.utilities import perform_substitutions
 
     # the launcher's own evaluator, so that the comparison is of the code sm_launch runs
-    from bringup_scripts.launcher.yaml_launch import LaunchFile, _Evaluation, parse_substitutions
+    from sm_launch.yaml_launch import LaunchFile, _Evaluation, parse_substitutions
 
     context = LaunchContext()
     context.launch_configurations['s'] = 'false'
