@@ -16,7 +16,6 @@ The log time of each message is the node's clock (sim time with ``--use-sim-time
 """
 
 import argparse
-import signal
 import sys
 
 import rclpy
@@ -24,11 +23,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
 import sm_bag as bag
-from sm_runtime.dds_profile import use_fastdds_profile
+from sm_runtime.process import StopSignals, own_arguments, ros_context
 
 #: An observer's QoS: best effort (matches reliable publishers, never asks for resends), short queue.
 VIEW_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
@@ -98,11 +95,7 @@ def build_parser():
 def main(argv=None):
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
-    try:
-        own = remove_ros_args(['sm_view'] + argv)[1:]
-    except RuntimeError as exc:  # malformed --ros-args
-        parser.error(' '.join(str(exc).split()))
-    args = parser.parse_args(own)
+    args = parser.parse_args(own_arguments('sm_view', argv, parser))
     if not 0 <= args.port <= 65535:
         parser.error(f'--port must be in 0..65535, got {args.port}')
     topics = [t if t.startswith('/') else '/' + t for t in args.topic]
@@ -114,32 +107,29 @@ def main(argv=None):
         print(f'sm_view: error: cannot serve on {args.host}:{args.port}: {" ".join(str(exc).split())}',
               file=sys.stderr)
         return 2
-    stop = []
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.append(1))
-    context = rclpy.Context()
-    node = executor = None
+    with StopSignals() as stop:
+        return serve(server, topics, args, argv, stop)
+
+
+def serve(server, topics, args, argv, stop):
+    """Forward ``topics`` to the Foxglove ``server`` until ``stop``; returns the exit code."""
+    node = None
+    cleanups = [server.stop]
     try:
-        use_fastdds_profile()  # prompt repairs and acknowledgements (sm_runtime.dds_profile)
-        rclpy.init(args=['sm_view'] + argv, context=context,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        node = Viewer(topics, args.use_sim_time, context, foxglove_channel)
-        executor = SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        print(f'sm_view: serving ws://{args.host}:{server.port} (Foxglove WebSocket)', file=sys.stderr, flush=True)
-        while not stop and rclpy.ok(context=context):
-            executor.spin_once(timeout_sec=0.1)
+        with ros_context('sm_view', argv, cleanups) as context:
+            node = Viewer(topics, args.use_sim_time, context, foxglove_channel)
+            cleanups.append(node.destroy_node)
+            executor = SingleThreadedExecutor(context=context)
+            cleanups.append(executor.shutdown)
+            executor.add_node(node)
+            print(f'sm_view: serving ws://{args.host}:{server.port} (Foxglove WebSocket)', file=sys.stderr, flush=True)
+            while not stop and rclpy.ok(context=context):
+                executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    finally:
-        if node is not None:
-            print(f'sm_view: forwarded {node.messages} messages on {len(node.forwarded)} topics', file=sys.stderr)
-            executor.remove_node(node)
-            node.destroy_node()
-        rclpy.try_shutdown(context=context)
-        server.stop()
+    if node is not None:
+        print(f'sm_view: forwarded {node.messages} messages on {len(node.forwarded)} topics', file=sys.stderr)
     return 0
-
 
 if __name__ == '__main__':
     sys.exit(main())
