@@ -21,12 +21,13 @@ CHILD = textwrap.dedent('''
     with StopSignals(wakeup=True, repeat_exits=repeat_exits) as stop:
         print('ready', flush=True)
         seen = 0
-        while len(stop.requested) < wanted:
-            select.select([stop.fileno], [], [])        # woken by each signal
-            os.read(stop.fileno, 16)
-            if len(stop.requested) > seen:
-                seen = len(stop.requested)
-                print(seen, flush=True)
+        while seen < wanted:
+            if len(stop.requested) == seen:
+                select.select([stop.fileno], [], [])    # woken by each signal
+                os.read(stop.fileno, 16)
+                continue
+            seen += 1
+            print(seen, flush=True)
         print(stop.name, flush=True)
 ''')
 
