@@ -103,12 +103,13 @@ def compare_substitutions():
     from launch.utilities import perform_substitutions
 
     # the launcher's own evaluator, so that the comparison is of the code sm_launch runs
-    from sm_launch.yaml_launch import LaunchFile, _Evaluation, parse_substitutions
+    from sm_launch.evaluate import Evaluation
+    from sm_launch.yaml_launch import LaunchFile, parse_substitutions
 
     context = LaunchContext()
     context.launch_configurations['s'] = 'false'
     context.extend_locals({'current_launch_file_directory': '/d'})
-    ours = _Evaluation(LaunchFile('/d/f.launch.yaml', []), os.environ, None, None, None)
+    ours = Evaluation(LaunchFile('/d/f.launch.yaml', []), os.environ, None, None, None)
     return [(text, perform_substitutions(context, Parser().parse_substitution(text)),
              ours.sub(parse_substitutions(text), {'s': 'false'})) for text in SUBSTITUTION_TEXTS]
 
