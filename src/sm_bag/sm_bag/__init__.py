@@ -17,6 +17,7 @@ Modules (everything public is also importable from here, see ``__all__``):
 - :mod:`.scan`: :func:`scan_mcap`, a record-by-record read of damaged files;
   :func:`check_integrity`, the whole-bag check the tools run first.
 - :mod:`.recovery`: :func:`recover`, what ``sm_bag_recover`` does.
+- :mod:`.counts`: :func:`check_counts`, what a bag says it holds against what was read.
 - :mod:`.progress`: :class:`BagProgress`, the latest stamp of a topic in a bag being written.
 - :mod:`.layout`: constants of the on-disk layout, the files of a bag.
 
@@ -27,6 +28,8 @@ it into a complete bag.
 from .errors import (BagError, BagNotFoundError, BagWriteError, CorruptBagError,
                      MessageTypeError, NotMcapError, NotRos2BagError, QosError,
                      TruncatedBagError)
+from .counts import (CountCheck, CountMismatch, check_counts, claimed_counts, count_messages,
+                     unlisted_files)
 from .decode import decoder_for
 from .layout import (CHANNEL_METADATA, LIBRARY, METADATA_FILENAME, METADATA_VERSION, PROFILE, ROS_DISTRO,
                      SCHEMA_ENCODING, SCHEMA_ENCODINGS, SERIALIZATION_FORMAT, STORAGE_IDENTIFIER,
@@ -58,6 +61,8 @@ __all__ = [
     'playback_qos', 'PlaybackQos', 'DURATION_INFINITE_NS',
     # message types
     'message_definition', 'type_description_hash', 'message_class', 'split_type_name',
+    # counts: stated against read
+    'check_counts', 'CountCheck', 'CountMismatch', 'claimed_counts', 'count_messages', 'unlisted_files',
     # damaged bags
     'check_integrity', 'IntegrityProblem', 'integrity_line', 'ScanProblem',
     'scan_mcap', 'ScanReport', 'recover', 'Recovery', 'default_output', 'RECOVER_METADATA', 'CHANNEL_METADATA',

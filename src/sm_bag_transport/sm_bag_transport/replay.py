@@ -176,8 +176,15 @@ controls (--control):
   path of a FIFO (mkfifo), opened read-write so writers may come and go. {CONTROL_HELP}.
   --start-paused needs a control input.
 
-exit codes: 0 done or stopped by a signal or 'q'; 1 a flow-control wait timed out;
-  2 bad arguments or a bad bag (missing, not MCAP, truncated, unknown topic or type).
+counts:
+  Before the start, the messages of every replayed topic are counted as read and compared with
+  what the bag says it holds (metadata.yaml, the MCAP summary statistics): a topic short of its
+  count is one error line naming the topic, both counts and the storage (exit 1); --allow-short
+  plays what is there with one warning line. The last line says how many of how many messages
+  were published.
+
+exit codes: 0 done or stopped by a signal or 'q'; 1 a flow-control wait timed out, or the bag
+  holds fewer messages than it says (without --allow-short); 2 bad arguments or a bad bag (missing, not MCAP, truncated, unknown topic or type).
 ROS arguments go after --ros-args (e.g. --ros-args --log-level warn).
 """
 
@@ -188,6 +195,7 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('bag', metavar='BAG', help='bag directory (with metadata.yaml or *.mcap) or a .mcap file')
     integrity.add_ignore_crc(parser)
+    parser.add_argument('--allow-short', action='store_true', help=integrity.ALLOW_SHORT_HELP)
     sel = parser.add_argument_group('topics')
     sel.add_argument('--topics', nargs='+', type=normalize_topic, metavar='TOPIC',
                      help='replay only these topics (exact names; default: all)')
@@ -305,6 +313,8 @@ class MessageSource:
         self.path, self.topics, self.order = info.path, list(topics), order
         self.check_crcs = check_crcs
         self._messages = None
+        #: topic -> messages of the whole bag, as counted before the start (None: not counted)
+        self.held: Optional[Dict[str, int]] = None
         if order == 'publish':
             self._messages = [PlaybackMessage(m.topic, m.publish_time_ns, m.data) for m in
                               bag.read(self.path, self.topics, decode=False, order='publish',
@@ -322,6 +332,15 @@ class MessageSource:
         for m in bag.read(self.path, self.topics, decode=False, start_ns=start_ns,
                           check_crcs=self.check_crcs):
             yield PlaybackMessage(m.topic, m.log_time_ns, m.data)
+
+    def per_pass(self, offset_ns: int = 0) -> Dict[str, int]:
+        """topic -> messages one pass from ``offset_ns`` on plays (every replayed topic a key)."""
+        if not offset_ns and self.held is not None:
+            return {t: self.held.get(t, 0) for t in self.topics}
+        counts = {t: 0 for t in self.topics}
+        for m in self.iter(offset_ns):
+            counts[m.topic] += 1
+        return counts
 
     def iter(self, offset_ns: int = 0) -> Iterator[PlaybackMessage]:
         first = self.start_ns + offset_ns
@@ -657,10 +676,10 @@ class Player:
         self.last_time_ns = None
         self._clock_limit = source.start_ns + int(round(args.start_offset * _NS))
         self.sent_by_topic = {t: 0 for t in self.publishers}
-        self.total = None
-        counts = [info.topics[t].message_count for t in self.publishers]
-        if all(c is not None for c in counts) and not args.start_offset:
-            self.total = sum(counts)
+        offset_ns = int(round(args.start_offset * _NS))
+        #: topic -> messages of one pass, counted as read (what "N of M" in the last line compares with)
+        self.expected = source.per_pass(offset_ns)
+        self.total = sum(self.expected.values())
         self.loop_index = 0
         self.start_ns = source.start_ns
         self.clock = PlaybackClock(self.start_ns, args.rate, time.monotonic(), paused=args.start_paused)
@@ -672,6 +691,7 @@ class Player:
         self._progress_shown = False
         self.state = 'paused' if args.start_paused else 'playing'
         self.failed = False
+        self.short = False
 
     # -- replies ---------------------------------------------------------------------------
     def _reply_type(self, topic):
@@ -893,11 +913,21 @@ class Player:
             if self._progress_shown and self.tty:
                 self.show_progress(time.monotonic())
                 sys.stderr.write('\n')
-            per_topic = ', '.join(f'{self.selection.outputs[t]}: {n}' for t, n in self.sent_by_topic.items())
+            passes = self.loop_index + 1
+            per_topic = ', '.join(f'{self.selection.outputs[t]}: {n} of {self.expected[t] * passes}'
+                                  for t, n in self.sent_by_topic.items())
             how = 'stopped' if self.stop else 'done'
-            loops = f', {self.loop_index + 1} passes' if self.args.loop else ''
-            sys.stderr.write(f'{PROG}: {how}: published {self.sent} messages{loops} ({per_topic})\n')
+            loops = f', {passes} passes' if self.args.loop else ''
+            sys.stderr.write(f'{PROG}: {how}: published {self.sent} of {self.total * passes} messages{loops} '
+                             f'({per_topic})\n')
             sys.stderr.flush()
+        if not self.stop and not self.failed and \
+                any(n != self.expected[t] * (self.loop_index + 1) for t, n in self.sent_by_topic.items()):
+            self.short = True   # read fewer (or more) than counted before the start: never silent
+            short = ', '.join(f'{t}: {n} of {self.expected[t] * (self.loop_index + 1)}'
+                              for t, n in self.sent_by_topic.items())
+            sys.stderr.write(f'{PROG}: error: bag {self.info.path}: the messages read while playing differ '
+                             f'from those counted before the start ({short})\n')
 
     def close(self):
         self.executor.shutdown(timeout_sec=1.0)
@@ -992,6 +1022,11 @@ def main(argv=None) -> int:
                                check_crcs=not args.ignore_crc)
         if source.start_ns is None:
             raise ReplayError(f'bag {args.bag} has no message on the replayed topics')
+        # What the bag holds against what it says it holds: a shortfall is refused (exit 1) unless --allow-short.
+        held = bag.count_messages(args.bag, list(selection.outputs), check_crcs=not args.ignore_crc)
+        if not integrity.check_counts(PROG, args.bag, held, list(selection.outputs), args.allow_short):
+            return EXIT_FAILURE
+        source.held = held
         if source.end_ns is not None and args.start_offset and \
                 source.start_ns + args.start_offset * _NS > source.end_ns:
             raise ReplayError(f'--start-offset {args.start_offset:g} s is past the end of the bag '
@@ -1037,6 +1072,8 @@ def _run(ros_args, args, info, source, selection, controls, fail):
     try:
         player = Player(args, info, source, selection, context, stop, read_fd, controls)
         player.run()
+        if player.short:
+            code = EXIT_FAILURE
     except (bag.BagError, ReplayError) as exc:
         code = fail(exc, EXIT_USAGE)
     except ReplayTimeout as exc:
