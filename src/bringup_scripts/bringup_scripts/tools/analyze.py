@@ -3,14 +3,15 @@
 A sample with a value not in the bag (a lost message) is never filled in: sm_analyze names the
 topics and samples and exits 3, or with --allow-incomplete analyses the run with NaN there
 (counted in results.json's incomplete_samples, one warning line). Exit status: 0 done, 1 an
-unreadable or damaged bag, 2 bad usage, 3 incomplete samples.
+unreadable or damaged bag, or one holding fewer messages on a topic than its metadata.yaml or MCAP
+summary says (one line naming the topic, both counts and the storage), 2 bad usage, 3 incomplete samples.
 """
 
 import argparse
 import os
 import sys
 
-from sm_bag import BagError
+from sm_bag import BagError, count_messages
 from ..experiments.bag_analysis import EXIT_INCOMPLETE, describe_incomplete, run_config, trace_from_bag
 from ..experiments.paper import write_report
 from ..experiments.trace import summarize
@@ -39,6 +40,8 @@ def main(argv=None):
     for bag in args.bags:
         try:
             if not integrity.check('sm_analyze', bag, args.ignore_crc):
+                return 1
+            if not integrity.check_counts('sm_analyze', bag, count_messages(bag, check_crcs=not args.ignore_crc)):
                 return 1
             config = run_config(bag)
             trace = trace_from_bag(bag, config, check_crcs=not args.ignore_crc)

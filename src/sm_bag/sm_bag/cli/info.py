@@ -7,9 +7,11 @@ Usage::
 BAG is a bag directory (MCAP or sqlite3, compressed or not, metadata version 4-9) or a single
 .mcap or .db3 file. The layout is rosbag2_py's ``format_bag_metadata`` (Jazzy): files, bag size,
 storage id, ROS distro, duration, start and end (local time), messages, and per topic (sorted by
-name) type, count and serialization format; service event topics are listed as services. Exit 0,
-or 1 with one ``error:`` line for a bag that cannot be read (a truncated one: run
-sm_bag_recover), 2 for bad arguments.
+name) type, count and serialization format; service event topics are listed as services. The
+counts are what the storage holds (the sqlite3 files' own, the MCAP summary statistics); a topic
+holding fewer than metadata.yaml says is one ``error:`` line after the listing, naming the topic,
+both counts and the storage, and exit 1. Exit 0, or 1 with one ``error:`` line for a bag that
+cannot be read (a truncated one: run sm_bag_recover), 2 for bad arguments.
 """
 
 import argparse
@@ -20,6 +22,7 @@ from pathlib import Path
 from typing import List
 
 import sm_bag as bag
+from sm_bag import integrity
 
 PROG = 'sm_info'
 #: Width of the longest label ("Topic information: ") in rosbag2's layout.
@@ -98,7 +101,9 @@ def build_parser():
                                'storage, duration, start and end, and per topic its type, message '
                                'count and serialization format. Reads MCAP and sqlite3 bags, '
                                'compressed or not, metadata versions 4-9.',
-        epilog='Exit status: 0 printed, 1 the bag cannot be read, 2 bad arguments.')
+        epilog='Counts are what the storage holds; one holding fewer messages than metadata.yaml says is an '
+               'error line after the listing. Exit status: 0 printed, 1 the bag cannot be read or holds fewer '
+               'messages than it says, 2 bad arguments.')
     parser.add_argument('bag', metavar='BAG', help='bag directory, .mcap or .db3 file')
     return parser
 
@@ -115,6 +120,14 @@ def main(argv=None) -> int:
         print(f'{PROG}: error: {args.bag}: {exc.strerror or exc}', file=sys.stderr)
         return 1
     sys.stdout.write(format_info(info, sizes))
+    sys.stdout.flush()
+    held = {name: t.message_count for name, t in info.topics.items() if t.message_count is not None}
+    try:
+        if not integrity.check_counts(PROG, args.bag, held, list(held)):
+            return 1
+    except bag.BagError as exc:
+        print(f'{PROG}: error: {" ".join(str(exc).split())}', file=sys.stderr)
+        return 1
     return 0
 
 
