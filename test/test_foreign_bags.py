@@ -4,13 +4,17 @@ real ``sm_replay`` process into a real subscriber over DDS, or refused with a on
 The suite: sqlite3; MCAP plain, chunk-compressed, message- and file-compressed; sqlite3
 file-compressed; a ros2idl schema; rosbag2's ``unknown`` schema encoding (written with mcap,
 rosbags cannot); topic names without the leading '/'; a ``ros2 bag record -a``-like bag with
-empty topics of an uninstalled type; metadata versions 5 and 8; a bag split over two files.
-Also: ``sm_bag_recover`` of a version 8 bag converts the QoS to the version 9 form it writes.
+empty topics of an uninstalled type; metadata versions 5 and 8; a bag split over two files; a
+version-4 sqlite3 bag as rosbag2 Foxy wrote it (``foxy_talker_bag``), whose metadata.yaml QoS differ
+from its topics table's. Also: ``sm_bag_recover`` of a version 8 bag converts the QoS to the version 9
+form it writes; bags that hold fewer messages than they say, split bags whose metadata.yaml lost a
+file or lists a missing one, and counts that are wrong, each give one clear line.
 
 ROS_DOMAIN_IDs of this file's own, localhost-only discovery. Every wait is bounded.
 """
 
 import shutil
+import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -119,6 +123,88 @@ def split_bag(path):
     return path
 
 
+#: rosbag2 Foxy's sqlite3 schema (rosbag2_storage_default_plugins sqlite_storage.cpp, initialize()):
+#: no schema, metadata or message_definitions table; topics get ids in the order they are created.
+FOXY_SQLITE_SCHEMA = '''
+CREATE TABLE topics(id INTEGER PRIMARY KEY,name TEXT NOT NULL,type TEXT NOT NULL,serialization_format TEXT NOT NULL,offered_qos_profiles TEXT NOT NULL);
+CREATE TABLE messages(id INTEGER PRIMARY KEY,topic_id INTEGER NOT NULL,timestamp INTEGER NOT NULL, data BLOB NOT NULL);
+CREATE INDEX timestamp_idx ON messages (timestamp ASC);
+'''
+#: Foxy's Fast DDS reported an infinite duration as {0x7FFFFFFF, 0xFFFFFFFF} (rosbag2 foxy qos.cpp,
+#: RMW_FASTRTPS_FOXY_INFINITE); the topics table keeps that, metadata.yaml may hold 0 (unspecified).
+FOXY_INFINITE = (2147483647, 4294967295)
+TALKER_T0_NS = 1585866235112411371
+TALKER_N = 10
+
+
+def _foxy_qos(durability, lifespan_s=None, infinite=True):
+    """offered_qos_profiles text as rosbag2 Foxy wrote it (integers, sec/nsec durations)."""
+    never = FOXY_INFINITE if infinite else (0, 0)
+    life = (lifespan_s, 0) if lifespan_s is not None else never
+    return ('- history: 3\n  depth: 0\n  reliability: 1\n  durability: %d\n'
+            '  deadline:\n    sec: %d\n    nsec: %d\n  lifespan:\n    sec: %d\n    nsec: %d\n'
+            '  liveliness: 1\n  liveliness_lease_duration:\n    sec: %d\n    nsec: %d\n'
+            '  avoid_ros_namespace_conventions: false') % (durability, *never, *life, *never)
+
+
+def talker_messages():
+    """(topic, log time ns, CDR bytes) of the talker demo: 10 /topic String, 10 /rosout Log, alternating."""
+    store = _store()
+    out = []
+    for i in range(TALKER_N):
+        t = TALKER_T0_NS + i * 500_000_000
+        log = store.types['rcl_interfaces/msg/Log'](
+            stamp=store.types['builtin_interfaces/msg/Time'](sec=t // NS, nanosec=t % NS), level=20,
+            name='talker', msg=f'Publishing: "Hello, world! {i}"', file='talker.cpp', function='operator()',
+            line=42)
+        out.append(('/rosout', t, store.serialize_cdr(log, 'rcl_interfaces/msg/Log')))
+        text = store.types['std_msgs/msg/String'](data=f'Hello, world! {i}')
+        out.append(('/topic', t + 200_000, store.serialize_cdr(text, 'std_msgs/msg/String')))
+    return out
+
+
+def foxy_talker_bag(path, topic_count=TALKER_N):
+    """The layout of rosbag2's test bag rosbag2_py/test/resources/sqlite3/talker, as rosbag2 Foxy wrote
+    it: metadata.yaml version 4 (Foxy's BagMetadata and yaml-cpp layout), ``talker.db3`` with Foxy's
+    sqlite3 schema, topics in creation order (/rosout, /parameter_events, /topic; metadata.yaml lists
+    them in another), the topics table's QoS with Foxy's infinite durations and metadata.yaml's with 0.
+    ``topic_count``: the count metadata.yaml states for /topic."""
+    path.mkdir(parents=True)
+    db = sqlite3.connect(path / 'talker.db3')
+    db.executescript(FOXY_SQLITE_SCHEMA)
+    topics = [('/rosout', 'rcl_interfaces/msg/Log', _foxy_qos(1, lifespan_s=10)),
+              ('/parameter_events', 'rcl_interfaces/msg/ParameterEvent', _foxy_qos(2)),
+              ('/topic', 'std_msgs/msg/String', _foxy_qos(2))]
+    ids = {}
+    for name, type_name, qos in topics:
+        cur = db.execute('INSERT INTO topics (name, type, serialization_format, offered_qos_profiles) '
+                         'VALUES (?, ?, ?, ?)', (name, type_name, 'cdr', qos))
+        ids[name] = cur.lastrowid
+    messages = talker_messages()
+    for topic, t, data in messages:
+        db.execute('INSERT INTO messages (timestamp, topic_id, data) VALUES (?, ?, ?)', (t, ids[topic], data))
+    db.commit()
+    db.close()
+    first, last = messages[0][1], messages[-1][1]
+
+    def entry(name, type_name, durability, count, lifespan_s=None):
+        qos = _foxy_qos(durability, lifespan_s, infinite=False).replace('\n', '\\n')
+        return (f'    - topic_metadata:\n        name: {name}\n        type: {type_name}\n'
+                f'        serialization_format: cdr\n        offered_qos_profiles: "{qos}"\n'
+                f'      message_count: {count}\n')
+    (path / 'metadata.yaml').write_text(
+        'rosbag2_bagfile_information:\n  version: 4\n  storage_identifier: sqlite3\n'
+        '  relative_file_paths:\n    - talker.db3\n'
+        f'  duration:\n    nanoseconds: {last - first}\n'
+        f'  starting_time:\n    nanoseconds_since_epoch: {first}\n'
+        f'  message_count: {topic_count + TALKER_N}\n  topics_with_message_count:\n'
+        + entry('/topic', 'std_msgs/msg/String', 2, topic_count)
+        + entry('/rosout', 'rcl_interfaces/msg/Log', 1, TALKER_N, lifespan_s=10)
+        + entry('/parameter_events', 'rcl_interfaces/msg/ParameterEvent', 2, 0)
+        + '  compression_format: ""\n  compression_mode: ""\n')
+    return path
+
+
 MAKERS = {
     'sqlite3': lambda p: rosbags_float_bag(p, storage='sqlite3'),
     'sqlite3-db3-file': lambda p: next(rosbags_float_bag(p, storage='sqlite3').glob('*.db3')),
@@ -144,6 +230,10 @@ def listener():
     from std_msgs.msg import Float64
     lst.subscribe('/qd', Float64)
     lst.subscribe('/renamed', Float64)
+    from rcl_interfaces.msg import Log
+    from std_msgs.msg import String
+    lst.subscribe('/topic', String)
+    lst.subscribe('/rosout', Log)     # also what the processes log: the talker's are told by their name
     yield lst
     lst.close()
 
@@ -274,3 +364,131 @@ def test_topic_names_select_in_both_forms(tmp_path):
     assert list(bag.read_bag(slashless, ['/qd'])) == ['/qd']
     assert len(bag.read_bag(slashless, ['/qd'])['/qd']) == N
     shutil.rmtree(slashless)
+
+
+def _clear(listener):
+    for messages in listener.messages.values():
+        messages.clear()
+
+
+def _talkers(listener):
+    return [m.msg for m in listener.messages['/rosout'] if m.name == 'talker']
+
+
+def test_foxy_bag_is_read_whole_where_rosbags_directory_reader_finds_nothing(tmp_path):
+    path = foxy_talker_bag(tmp_path / 'talker')
+    from rosbags.rosbag2 import Reader
+    with Reader(path) as reader:    # the fixture has what the issue met: counts listed, no message found
+        assert [c.msgcount for c in reader.connections] == [TALKER_N, TALKER_N, 0]
+        assert list(reader.messages(reader.connections)) == []
+    for form in (path, path / 'talker.db3'):
+        assert [(m.topic, m.log_time_ns, m.data) for m in bag.read(form, decode=False)] == talker_messages()
+        assert [m.msg.data for m in bag.read(form, ['/topic'])] == [f'Hello, world! {i}' for i in range(TALKER_N)]
+        info = bag.bag_info(form)
+        assert {n: t.message_count for n, t in info.topics.items()} == {
+            '/topic': TALKER_N, '/rosout': TALKER_N, '/parameter_events': 0}
+        assert (info.start_ns, info.end_ns) == (talker_messages()[0][1], talker_messages()[-1][1])
+        assert bag.check_counts(form, bag.count_messages(form)).mismatches == []
+
+
+@pytest.mark.parametrize('form', ['directory', 'db3-file'])
+def test_foxy_talker_replays_all_20_and_sm_info_agrees(tmp_path, form, listener):
+    path = foxy_talker_bag(tmp_path / 'talker')
+    if form == 'db3-file':
+        path = path / 'talker.db3'
+    info = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.info', path], capture_output=True,
+                          text=True, timeout=START_TIMEOUT)
+    assert info.returncode == 0 and not info.stderr, info.stderr
+    assert f'Messages:          {2 * TALKER_N}' in info.stdout
+    for topic in ('/topic', '/rosout'):
+        assert f'Topic: {topic} | ' in info.stdout and f'{topic} | Type: ' in info.stdout
+    counts = {line.split('Topic: ')[1].split(' |')[0]: int(line.split('Count: ')[1].split(' |')[0])
+              for line in info.stdout.splitlines() if 'Topic: ' in line}
+    assert counts == {'/topic': TALKER_N, '/rosout': TALKER_N, '/parameter_events': 0}
+    _clear(listener)
+    proc = Proc(tmp_path, 'replay', replay_argv(path, '--wait-for-subscribers', 1, '--timeout', 60), DOMAIN)
+    try:
+        assert listener.spin_until_exit(proc) == 0, proc.output
+        assert [m.data for m in listener.messages['/topic']] == [f'Hello, world! {i}' for i in range(TALKER_N)]
+        assert _talkers(listener) == [f'Publishing: "Hello, world! {i}"' for i in range(TALKER_N)]
+        assert f'done: published {2 * TALKER_N} of {2 * TALKER_N} messages (' in proc.output, proc.output
+        assert f'/topic: {TALKER_N} of {TALKER_N}' in proc.output, proc.output
+        assert 'warning' not in proc.output and 'error' not in proc.output, proc.output
+    finally:
+        proc.kill()
+
+
+def test_a_bag_holding_less_than_its_metadata_says_is_refused_or_played_with_allow_short(tmp_path, listener):
+    path = foxy_talker_bag(tmp_path / 'short', topic_count=TALKER_N + 2)
+    line = one_line([path], 1)
+    assert f'/topic: {TALKER_N} messages read, metadata.yaml says {TALKER_N + 2}' in line, line
+    assert 'sqlite3 storage' in line and '/rosout' not in line, line
+    _clear(listener)
+    proc = Proc(tmp_path, 'replay', replay_argv(path, '--allow-short', '--wait-for-subscribers', 1, '--timeout', 60),
+                DOMAIN)
+    try:
+        assert listener.spin_until_exit(proc) == 0, proc.output
+        assert [m.data for m in listener.messages['/topic']] == [f'Hello, world! {i}' for i in range(TALKER_N)]
+        assert len(_talkers(listener)) == TALKER_N
+        warnings = [x for x in proc.output.splitlines() if 'warning:' in x]
+        assert len(warnings) == 1 and f'metadata.yaml says {TALKER_N + 2}' in warnings[0], proc.output
+        assert f'published {2 * TALKER_N} of {2 * TALKER_N} messages' in proc.output, proc.output
+    finally:
+        proc.kill()
+
+
+def _metadata(path):
+    return yaml.safe_load((path / 'metadata.yaml').read_text())
+
+
+def _write_metadata(path, meta):
+    (path / 'metadata.yaml').write_text(yaml.safe_dump(meta))
+
+
+def _tool(module, *argv):
+    return subprocess.run([sys.executable, '-m', f'bringup_scripts.tools.{module}', *map(str, argv)],
+                          capture_output=True, text=True, timeout=START_TIMEOUT)
+
+
+def test_split_bag_whose_metadata_lost_a_file_names_it(tmp_path):
+    path = split_bag(tmp_path / 'split')
+    meta = _metadata(path)
+    info = meta['rosbag2_bagfile_information']
+    lost = info['relative_file_paths'].pop(2)
+    info['files'] = [f for f in info['files'] if f['path'] != lost]
+    _write_metadata(path, meta)
+    line = one_line([path], 1)
+    assert f'/qd: {N - 1} messages read, metadata.yaml says {N}' in line and lost in line, line
+    assert 'not listed in metadata.yaml' in line, line
+    info_run = _tool('info', path)
+    assert info_run.returncode == 1 and info_run.stderr.count('error:') == 1 and lost in info_run.stderr
+
+
+def test_metadata_listing_a_missing_file_is_one_line_in_every_consumer(tmp_path):
+    path = split_bag(tmp_path / 'split')
+    missing = sorted(path.glob('*.mcap'))[3]
+    missing.unlink()
+    assert missing.name in one_line([path], 2)
+    for module in ('info', 'analyze', 'recover'):
+        out = _tool(module, path, *(['--out', tmp_path / 'analysis'] if module == 'analyze' else []))
+        assert out.returncode == 1, out.stderr
+        lines = out.stderr.strip().splitlines()
+        assert len(lines) == 1 and 'error:' in lines[0] and missing.name in lines[0], out.stderr
+
+
+def test_counts_that_claim_too_few_are_one_warning(tmp_path, listener):
+    path = rosbags_float_bag(tmp_path / 'few', storage='sqlite3')
+    meta = _metadata(path)
+    meta['rosbag2_bagfile_information']['topics_with_message_count'][0]['message_count'] = N - 3
+    _write_metadata(path, meta)
+    listener.messages['/qd'].clear()
+    proc = Proc(tmp_path, 'replay', replay_argv(path, '--wait-for-subscribers', 1, '--timeout', 60), DOMAIN)
+    try:
+        assert listener.spin_until_exit(proc) == 0, proc.output
+        assert len(listener.messages['/qd']) == N
+        warnings = [x for x in proc.output.splitlines() if 'warning:' in x]
+        assert len(warnings) == 1 and f'/qd: {N} messages read, metadata.yaml says {N - 3}' in warnings[0], \
+            proc.output
+        assert 'counts are wrong' in warnings[0]
+    finally:
+        proc.kill()

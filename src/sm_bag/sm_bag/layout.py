@@ -114,10 +114,10 @@ def bag_source(path) -> BagSource:
                                   f'({type(exc).__name__}: {one_line(exc)})') from None
         if not files:
             raise CorruptBagError(f'{meta_path} lists no bag file')
-        missing = [str(f) for f in files if not f.is_file()]
+        missing = [f for f in files if not f.is_file()]
         if missing:
-            raise BagNotFoundError(
-                f'bag {path}: files listed in metadata.yaml are missing: {missing}')
+            raise BagNotFoundError(f'bag {path}: files listed in metadata.yaml are missing: '
+                                   + ', '.join(_missing_text(f, info) for f in missing))
         storage = str(info.get('storage_identifier') or 'sqlite3').strip()
         mode, fmt = _compression(info)
         if storage not in ('mcap', 'sqlite3'):
@@ -135,6 +135,17 @@ def bag_source(path) -> BagSource:
                          int(version) if isinstance(version, int) else None, info)
     except OSError as exc:
         raise os_error(path, exc) from None
+
+
+def _missing_text(file: Path, info: dict) -> str:
+    """'x_1.mcap (5 messages, says metadata.yaml)': the file's count where metadata.yaml (version 5+) has one."""
+    for entry in info.get('files') or []:
+        try:
+            if Path(str(entry['path'])).name == file.name:
+                return f'{file.name} ({int(entry["message_count"])} messages, says metadata.yaml)'
+        except (KeyError, TypeError, ValueError):
+            continue
+    return file.name
 
 
 def _file_storage(path: Path) -> str:
