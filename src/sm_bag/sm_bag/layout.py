@@ -142,7 +142,8 @@ def _missing_text(file: Path, info: dict) -> str:
     for entry in info.get('files') or []:
         try:
             if Path(str(entry['path'])).name == file.name:
-                return f'{file.name} ({int(entry["message_count"])} messages, says metadata.yaml)'
+                count = int(entry['message_count'])
+                return f'{file.name} ({count} message{"" if count == 1 else "s"}, says metadata.yaml)'
         except (KeyError, TypeError, ValueError):
             continue
     return file.name
