@@ -119,7 +119,7 @@ def test_sm_record_from_the_activated_venv_records_what_rosbags_reads(tmp_path):
     proc = subprocess.run(in_venv(f'sm_replay --rate 20 {bag_dir}'), env=activated_environment(),
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
-    assert f'published {2 * COUNT} messages' in proc.stderr, proc.stderr
+    assert f'published {2 * COUNT} of {2 * COUNT} messages' in proc.stderr, proc.stderr
 
     proc = subprocess.run(in_venv(f'sm_bag_recover {bag_dir} --output {tmp_path / "copy"}'),
                           env=activated_environment(), capture_output=True, text=True, timeout=120)

@@ -534,7 +534,7 @@ def test_signal_stops_cleanly(tmp_path, procs, listener_factory, sig):
     assert 5 <= len(got) < 200   # stopped by the signal, not by the end of the 10 s bag (how soon: not a timing test)
     assert got == [f'/a {i}' for i in range(len(got))]   # whole messages, in order, no gap
     assert 'Traceback' not in rep.output
-    assert f'published {len(got)} messages' in rep.output
+    assert f'stopped: published {len(got)} of 200 messages' in rep.output
 
 
 def one_line_error(argv, domain=DOMAIN_OPTIONS, code=2):
