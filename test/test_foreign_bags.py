@@ -396,8 +396,7 @@ def test_foxy_talker_replays_all_20_and_sm_info_agrees(tmp_path, form, listener)
     path = foxy_talker_bag(tmp_path / 'talker')
     if form == 'db3-file':
         path = path / 'talker.db3'
-    info = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.info', path], capture_output=True,
-                          text=True, timeout=START_TIMEOUT)
+    info = _tool('sm_bag.cli.info', path)
     assert info.returncode == 0 and not info.stderr, info.stderr
     assert f'Messages:          {2 * TALKER_N}' in info.stdout
     for topic in ('/topic', '/rosout'):
@@ -446,7 +445,7 @@ def _write_metadata(path, meta):
 
 
 def _tool(module, *argv):
-    return subprocess.run([sys.executable, '-m', f'bringup_scripts.tools.{module}', *map(str, argv)],
+    return subprocess.run([sys.executable, '-m', module, *map(str, argv)],
                           capture_output=True, text=True, timeout=START_TIMEOUT)
 
 
@@ -460,7 +459,7 @@ def test_split_bag_whose_metadata_lost_a_file_names_it(tmp_path):
     line = one_line([path], 1)
     assert f'/qd: {N - 1} messages read, metadata.yaml says {N}' in line and lost in line, line
     assert 'not listed in metadata.yaml' in line, line
-    info_run = _tool('info', path)
+    info_run = _tool('sm_bag.cli.info', path)
     assert info_run.returncode == 1 and info_run.stderr.count('error:') == 1 and lost in info_run.stderr
 
 
@@ -469,8 +468,8 @@ def test_metadata_listing_a_missing_file_is_one_line_in_every_consumer(tmp_path)
     missing = sorted(path.glob('*.mcap'))[3]
     missing.unlink()
     assert missing.name in one_line([path], 2)
-    for module in ('info', 'analyze', 'recover'):
-        out = _tool(module, path, *(['--out', tmp_path / 'analysis'] if module == 'analyze' else []))
+    for module in ('sm_bag.cli.info', 'bringup_scripts.tools.analyze', 'sm_bag.cli.recover'):
+        out = _tool(module, path, *(['--out', tmp_path / 'analysis'] if 'analyze' in module else []))
         assert out.returncode == 1, out.stderr
         lines = out.stderr.strip().splitlines()
         assert len(lines) == 1 and 'error:' in lines[0] and missing.name in lines[0], out.stderr

@@ -455,3 +455,22 @@ def test_recover_when_the_first_chunk_with_every_channel_record_is_lost(tmp_path
     (broken / 'metadata.yaml').unlink()  # no metadata.yaml: only the announcements can name the four
     result = bag.recover(broken, tmp_path / 'out2', ignore_crc=True)
     assert result.counts == (expected if announce_channels else {'/late': 20})
+
+
+def test_sm_analyze_refuses_a_bag_holding_fewer_messages_than_it_says(tmp_path, capsys):
+    import yaml
+    from bringup_scripts.tools import analyze as analyze_cli
+    path = tmp_path / 'b'
+    closed_bag(path, n=60)
+    meta_path = path / 'metadata.yaml'
+    meta = yaml.safe_load(meta_path.read_text())
+    for entry in meta['rosbag2_bagfile_information']['topics_with_message_count']:
+        if entry['topic_metadata']['name'] == '/joint_states':
+            entry['message_count'] = 65     # what a bag whose metadata counts are wrong says
+    meta_path.write_text(yaml.safe_dump(meta))
+    assert analyze_cli.main([str(path), '--out', str(tmp_path / 'analysis'), '--no-plots']) == 1
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('sm_analyze: error:'), lines
+    assert '/joint_states: 60 messages read, metadata.yaml says 65' in lines[0] and 'mcap storage' in lines[0]
+    assert '/tick' not in lines[0]
+    assert not (tmp_path / 'analysis').exists()

@@ -1,6 +1,6 @@
 """What a bag says it holds against what is read from it (``bag.check_counts``), and the shortfall
-line of each bag consumer: sm_info, sm_analyze and sm_bag_recover (sm_replay's, with a real
-subscriber: test/test_foreign_bags.py).
+line of sm_info and sm_bag_recover (sm_analyze's: bringup_scripts' test_bag_faults.py; sm_replay's,
+with a real subscriber: test/test_foreign_bags.py).
 
 Bags are written with the real BagWriter (MCAP) and rosbags' writer (sqlite3); their metadata.yaml
 is then edited to state other counts, as a bag whose metadata is wrong would.
@@ -9,10 +9,9 @@ is then edited to state other counts, as a bag whose metadata is wrong would.
 import pytest
 import yaml
 
-from bringup_scripts import bag
-from bringup_scripts.tools import analyze as analyze_cli
-from bringup_scripts.tools import info as info_cli
-from bringup_scripts.tools import recover as recover_cli
+import sm_bag as bag
+from sm_bag.cli import info as info_cli
+from sm_bag.cli import recover as recover_cli
 
 N = 12
 FLOAT64 = 'std_msgs/msg/Float64'
@@ -125,15 +124,6 @@ def test_sm_info_prints_the_storage_counts_then_one_error_line(tmp_path, kind, c
     assert info_cli.main([str(path)]) == 0
     assert capsys.readouterr().err == ''
 
-
-@pytest.mark.parametrize('kind', list(MAKERS))
-def test_sm_analyze_refuses_a_shortfall_in_one_line(tmp_path, kind, capsys):
-    path = MAKERS[kind](tmp_path / kind)
-    claim(path, '/a', N + 5)
-    assert analyze_cli.main([str(path), '--out', str(tmp_path / 'analysis'), '--no-plots']) == 1
-    line = error_lines(capsys, 'sm_analyze')
-    assert f'/a: {N} messages read, metadata.yaml says {N + 5}' in line and f'{kind} storage' in line
-    assert not (tmp_path / 'analysis').exists()
 
 
 @pytest.mark.parametrize('kind', list(MAKERS))
