@@ -23,7 +23,9 @@ import sm_bag as bag
 from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from sm_launch import domains
-from bringup_scripts.tools import analyze, info, recover, replay
+from bringup_scripts.tools import analyze
+from sm_bag.cli import info, recover
+from sm_bag_transport import replay
 
 DOMAIN = domains.claim(1)
 TOOLS = {'sm_analyze': analyze.main, 'sm_bag_recover': recover.main, 'sm_replay': replay.main}
