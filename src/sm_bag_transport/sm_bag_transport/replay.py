@@ -184,7 +184,8 @@ counts:
   were published.
 
 exit codes: 0 done or stopped by a signal or 'q'; 1 a flow-control wait timed out, or the bag
-  holds fewer messages than it says (without --allow-short); 2 bad arguments or a bad bag (missing, not MCAP, truncated, unknown topic or type).
+  holds fewer messages than it says (without --allow-short); 2 bad arguments or a bad bag
+  (missing, not MCAP, truncated, unknown topic or type).
 ROS arguments go after --ros-args (e.g. --ros-args --log-level warn).
 """
 
