@@ -11,6 +11,7 @@ Modules (everything public is also importable from here, see ``__all__``):
 - :mod:`.qos`: the QoS policy table and ``offered_qos_profiles`` in both of rosbag2's forms.
 - :mod:`.schema`: message definitions (schema texts), type hashes, message classes.
 - :mod:`.writer`: :class:`BagWriter`.
+- :mod:`.model`: :class:`BagInfo`, :class:`TopicInfo`, :class:`BagMessage`, what the readers return.
 - :mod:`.reader`: :func:`read` (decoded messages or raw CDR), :func:`bag_info`, metadata records.
 - :mod:`.rosbags_io`: sqlite3 and compressed bags, read by rosbags for :mod:`.reader`.
 - :mod:`.decode`: message decoding from the bag's ros2msg/ros2idl definitions.

@@ -11,68 +11,18 @@ Every function raises :class:`.BagError` (never another exception) for a bag it 
 missing path, empty or non-MCAP file, truncated file, directory without a bag, undecodable data.
 """
 
-from typing import Dict, Iterable, Iterator, List, NamedTuple, Optional, Tuple
+from typing import Dict, Iterable, Iterator, List, Optional, Tuple
 
-from .errors import BagError, CorruptBagError, QosError, one_line, os_error
+from .errors import BagError, CorruptBagError, one_line, os_error
 from .layout import (MCAP_STORAGE, alternate_topic_name, bag_source, check_complete,
                      check_mcap_file, check_ros2_channel, resolve_topic)
 from .decode import decoder_for
-from .qos import parse_qos_profiles
+from . import rosbags_io
+from .model import BagInfo, BagMessage, TopicInfo  # noqa: F401 (re-exported)
 from .scan import scan_mcap
 
 #: Message orders of :func:`read`.
 ORDERS = ('log', 'file', 'publish')
-
-
-class BagMessage(NamedTuple):
-    """One message of a bag, as :func:`read` yields it."""
-    topic: str
-    type_name: str          #: e.g. 'sensor_msgs/msg/JointState'
-    log_time_ns: int        #: when the recorder received it
-    publish_time_ns: int    #: the sender's timestamp
-    data: bytes             #: the CDR bytes as recorded
-    msg: object             #: the decoded message (None when read with ``decode=False``)
-
-
-class TopicInfo(NamedTuple):
-    """One topic of a bag, from the channel and schema records."""
-    name: str
-    type_name: str
-    message_encoding: str
-    schema_encoding: str
-    definition: str                 #: the schema text (ros2msg)
-    offered_qos_profiles: str       #: the channel's YAML text, as recorded
-    type_hash: str                  #: 'RIHS01_...' ('' if the channel has none)
-    message_count: Optional[int]    #: from the summary statistics; None if unknown
-
-    @property
-    def offers(self) -> List[dict]:
-        """The offered QoS profiles, parsed (:func:`.qos.parse_qos_profiles`).
-
-        :raises QosError: the recorded text is not rosbag2's
-        """
-        try:
-            return parse_qos_profiles(self.offered_qos_profiles)
-        except QosError as exc:
-            raise QosError(f'topic {self.name}: {exc}') from None
-
-
-class BagInfo(NamedTuple):
-    """What the summaries of a complete bag say (``ros2 bag info``)."""
-    path: str                       #: the bag as given (directory or .mcap file)
-    files: List[str]
-    topics: Dict[str, TopicInfo]    #: in channel order
-    start_ns: Optional[int]         #: first log time (all topics); None if the bag says nothing
-    end_ns: Optional[int]           #: last log time
-    storage_identifier: str = 'mcap'
-    compression_mode: str = ''      #: '', 'file' or 'message'
-    compression_format: str = ''
-    version: Optional[int] = None   #: metadata.yaml version; None without metadata.yaml
-    ros_distro: str = ''
-
-    def resolve(self, name: str) -> Optional[str]:
-        """The bag's spelling of topic ``name`` (with or without the leading '/'), or None."""
-        return resolve_topic(name, self.topics)
 
 
 def topic_info(schema, channel, message_count: Optional[int] = None) -> TopicInfo:
@@ -109,7 +59,6 @@ def bag_info(path) -> BagInfo:
 
     source = bag_source(path)
     if source.reader != MCAP_STORAGE:
-        from . import rosbags_io
         return rosbags_io.bag_info(source)
     files = source.files
     topics: Dict[str, TopicInfo] = {}
@@ -184,7 +133,6 @@ def read(path, topics: Optional[Iterable[str]] = None, *, decode: bool = True,
             available = bag_info(path).topics
             wanted = {r for r in (resolve_topic(n, available) for n in names) if r is not None}
     if source.reader != MCAP_STORAGE:
-        from . import rosbags_io
         messages = rosbags_io.messages(source, wanted, decode, start_ns)
         if order == 'publish':  # no publish time: log time, files in order
             messages = sorted(messages, key=lambda m: m.publish_time_ns)

@@ -25,6 +25,7 @@ from typing import Dict, Iterator, List, Optional
 
 from .errors import BagError, CorruptBagError, NotRos2BagError, QosError, one_line
 from .layout import SERIALIZATION_FORMAT, BagSource
+from .model import BagInfo, BagMessage, TopicInfo
 from .qos import parse_qos_profiles, qos_profiles_yaml
 
 #: rosbags' MessageDefinitionFormat names -> MCAP schema encodings.
@@ -119,7 +120,6 @@ def _qos_text(offered) -> str:
 def bag_info(source: BagSource):
     """:class:`.reader.BagInfo` of a bag rosbags reads: the topics, counts and times its files
     hold; topics only metadata.yaml lists have count 0 (:mod:`.counts` compares the two)."""
-    from .reader import BagInfo, TopicInfo
 
     listed = _metadata_topics(source)
     topics: Dict[str, TopicInfo] = {}
@@ -181,7 +181,6 @@ def messages(source: BagSource, wanted: Optional[set], decode: bool,
     caller uses the log time for it.
     """
     from .decode import decoder_for
-    from .reader import BagMessage
 
     decompress = _zstd().decompress if source.compression_mode == 'message' else None
     with _storages(source) as readers:
