@@ -15,8 +15,9 @@ Modules (everything public is also importable from here, see ``__all__``):
 - :mod:`.reader`: :func:`read` (decoded messages or raw CDR), :func:`bag_info`, metadata records.
 - :mod:`.rosbags_io`: sqlite3 and compressed bags, read by rosbags for :mod:`.reader`.
 - :mod:`.decode`: message decoding from the bag's ros2msg/ros2idl definitions.
-- :mod:`.scan`: :func:`scan_mcap`, a record-by-record read of damaged files;
-  :func:`check_integrity`, the whole-bag check the tools run first.
+- :mod:`.mcap_records`: MCAP records and chunks read by hand, every field checked.
+- :mod:`.scan`: :func:`scan_mcap`, a record-by-record read of damaged files.
+- :mod:`.integrity`: :func:`check_integrity`, the whole-bag check the tools run first.
 - :mod:`.recovery`: :func:`recover`, what ``sm_bag_recover`` does.
 - :mod:`.counts`: :func:`check_counts`, what a bag says it holds against what was read.
 - :mod:`.progress`: :class:`BagProgress`, the latest stamp of a topic in a bag being written.
@@ -42,8 +43,8 @@ from .reader import (BagInfo, BagMessage, TopicInfo, bag_info, bag_topics, iter_
                      iter_metadata, read, read_bag)
 from .progress import BagProgress, header_stamp_ns
 from .recovery import RECOVER_METADATA, Recovery, default_output, recover
-from .scan import (IntegrityProblem, ScanProblem, ScanReport, check_integrity, integrity_line,
-                   scan_mcap)
+from .integrity import IntegrityProblem, check_integrity, integrity_line
+from .scan import ScanProblem, ScanReport, scan_mcap
 from .schema import message_class, message_definition, split_type_name, type_description_hash
 from .writer import DEFAULT_CHUNK_SIZE, BagWriter
 

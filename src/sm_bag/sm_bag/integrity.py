@@ -1,59 +1,54 @@
-"""The checks every bag-reading command runs first: the integrity check (``--ignore-crc``) and the
-comparison of the counts read with the counts the bag states (``--allow-short``)."""
+"""The whole-bag check the tools run before they read a bag: every damaged record of its MCAP files."""
 
-import sys
+from pathlib import Path
+from typing import Dict, List, NamedTuple
 
-import sm_bag as bag
-
-IGNORE_CRC_HELP = ('read a bag whose integrity check fails (a chunk CRC mismatch, damaged '
-                   'framing or index) as stored, with a warning, instead of refusing it')
+from .layout import bag_source
+from .scan import ScanProblem, ScanReport, scan_mcap
 
 
-def add_ignore_crc(parser) -> None:
-    parser.add_argument('--ignore-crc', action='store_true', help=IGNORE_CRC_HELP)
+class IntegrityProblem(NamedTuple):
+    """One damaged place of a bag, for the tools' ``error:`` / ``warning:`` line."""
+    file: Path
+    offset: int
+    what: str                   #: ``file: what; topics in it: ...``
+    topics: List[str]
+    lost: bool
 
 
-def check(prog: str, path, ignore_crc: bool) -> bool:
-    """Check ``path`` (:func:`bag.check_integrity`): True if it may be read.
+def check_integrity(path) -> List[IntegrityProblem]:
+    """Every damaged record of the bag's MCAP files ([] when intact): chunk CRCs, framing, the
+    summary's chunk index, the summary and data section CRCs. A truncated file's missing end is
+    not listed (the readers refuse such a file on their own). Bags not stored as MCAP files
+    (sqlite3, file-compressed) are not checked: [].
 
-    A damaged bag is one ``prog: error: ...`` line naming the first damaged record (its byte
-    offset and topics) and False, or with ``ignore_crc`` one ``prog: warning: ...`` line and True.
-
-    :raises bag.BagError: the bag cannot be opened at all
+    :raises BagError: as :func:`.layout.bag_source`
     """
-    problems = bag.check_integrity(path)
-    if not problems:
-        return True
-    line = ' '.join(bag.integrity_line(problems).split())
-    if ignore_crc:
-        print(f'{prog}: warning: {line}; read as stored (--ignore-crc)', file=sys.stderr, flush=True)
-        return True
-    print(f'{prog}: error: {line}; --ignore-crc reads it anyway', file=sys.stderr, flush=True)
-    return False
+    source = bag_source(path)
+    if source.storage_identifier != 'mcap' or source.compression_mode == 'file':
+        return []
+    out = []
+    for file in source.files:
+        report = ScanReport(file)
+        for _ in scan_mcap(file, report, records=False):
+            pass
+        merged: Dict[int, ScanProblem] = {}     # one entry per damaged record
+        for p in report.problems:
+            if p.crash and not report.complete:
+                continue
+            known = merged.get(p.offset)
+            merged[p.offset] = p if known is None else known._replace(
+                what=f'{known.what}; {p.what.split(": ", 1)[-1]}',
+                channel_ids=known.channel_ids | p.channel_ids, lost=known.lost or p.lost)
+        out += [IntegrityProblem(Path(file), p.offset, report.describe(p), report.topics_of(p),
+                                 p.lost) for p in merged.values()]
+    return out
 
 
-ALLOW_SHORT_HELP = ('go on with a bag that holds fewer messages on a topic than its metadata.yaml or '
-                    'MCAP summary says, with one warning line, instead of refusing it (exit 1)')
-
-
-def check_counts(prog: str, path, held, topics=None, allow_short: bool = False) -> bool:
-    """Compare ``held`` (topic -> messages read) with what the bag says it holds
-    (:func:`bag.check_counts`): True if the tool may go on.
-
-    A shortfall is one ``prog: error: ...`` line naming each topic, both counts and the storage,
-    and False; with ``allow_short`` the same as a ``warning:`` line, and True. Counts the bag states
-    too low, and storage files metadata.yaml does not list, are ``warning:`` lines.
-
-    :raises bag.BagError: the bag cannot be read
-    """
-    check = bag.check_counts(path, held, topics)
-    for line in check.warning_lines():
-        print(f'{prog}: warning: {line}', file=sys.stderr, flush=True)
-    line = check.short_line()
-    if not line:
-        return True
-    if allow_short:
-        print(f'{prog}: warning: {line}; going on with what is there (--allow-short)', file=sys.stderr, flush=True)
-        return True
-    print(f'{prog}: error: {line}', file=sys.stderr, flush=True)
-    return False
+def integrity_line(problems: List[IntegrityProblem]) -> str:
+    """The first problem and how many more, on one line."""
+    line = problems[0].what
+    if len(problems) > 1:
+        line += f' (and {len(problems) - 1} more damaged record(s), at byte(s) ' + \
+            ', '.join(str(p.offset) for p in problems[1:6]) + (', ...' if len(problems) > 6 else '') + ')'
+    return line

@@ -13,7 +13,7 @@ file the writer never closed has no summary. :func:`scan_mcap` reads from the st
   the data section CRC (when the writer stored them) are checked.
 
 A :class:`ScanReport` lists every :class:`ScanProblem` and where the first damage is.
-:func:`check_integrity` is the check the tools run before they read a bag.
+:func:`.integrity.check_integrity` is the check the tools run before they read a bag.
 """
 
 import mmap
@@ -25,14 +25,9 @@ from typing import Dict, FrozenSet, Iterator, List, NamedTuple, Optional
 
 from .errors import CorruptBagError, one_line, os_error
 from .layout import MCAP_MAGIC, check_mcap_file
-
-_CHUNK = 0x06
-_FOOTER = 0x02
-_FOOTER_BODY = 20
-#: The opcodes the MCAP specification defines (0x01-0x0F); 0x80-0xFF are user records (skipped).
-_KNOWN_OPCODES = frozenset(range(0x01, 0x10))
-_COMPRESSIONS = ('', 'zstd', 'lz4')
-
+from .mcap_records import (CHUNK, FOOTER, FOOTER_BODY, KNOWN_OPCODES, Chunk, SizeMismatch, channels_in,
+                           chunk_content, chunk_fields, indexed_chunk, inner_records, intact_chunk, next_chunk,
+                           parse_record, record_name)
 
 class ScanProblem(NamedTuple):
     """One thing in a file that is not as its writer wrote it."""
@@ -88,192 +83,6 @@ class ScanReport:
         return f'{self.path}: {problem.what}{where}'
 
 
-def _record_name(opcode: int) -> str:
-    from mcap.opcode import Opcode
-    try:
-        return Opcode(opcode).name.lower()
-    except ValueError:
-        return f'opcode 0x{opcode:02x}'
-
-
-def _parse_record(opcode: int, body: bytes):
-    """One MCAP record from its body bytes (None: a record we do not need)."""
-    from io import BytesIO
-
-    from mcap.data_stream import ReadDataStream
-    from mcap.opcode import Opcode
-    from mcap import records as r
-    stream = ReadDataStream(BytesIO(body))
-    if opcode == Opcode.MESSAGE:
-        record = r.Message.read(stream, len(body))
-    else:
-        kinds = {Opcode.HEADER: r.Header, Opcode.FOOTER: r.Footer, Opcode.SCHEMA: r.Schema,
-                 Opcode.CHANNEL: r.Channel, Opcode.METADATA: r.Metadata,
-                 Opcode.ATTACHMENT: r.Attachment, Opcode.DATA_END: r.DataEnd,
-                 Opcode.MESSAGE_INDEX: r.MessageIndex, Opcode.CHUNK_INDEX: r.ChunkIndex}
-        kind = kinds.get(opcode)
-        if kind is None:
-            return None
-        record = kind.read(stream)
-    if stream.count > len(body):
-        raise CorruptBagError('record longer than its length field')
-    return record
-
-
-class _Chunk(NamedTuple):
-    """A chunk record as laid out in the file (the fields the summary's chunk index repeats)."""
-    offset: int
-    end: int                    #: offset after the record, from its fields (not its length field)
-    length_field: int
-    message_start_time: int
-    message_end_time: int
-    uncompressed_size: int
-    uncompressed_crc: int
-    compression: str
-    records_length: int
-    data_offset: int
-
-
-def _chunk_fields(mm, offset: int, size: int) -> Optional[_Chunk]:
-    """The chunk fields at ``offset`` (its opcode byte) if they fit in the file, else None.
-
-    The end comes from the fields themselves, so a damaged opcode or length field leaves it right.
-    """
-    body = offset + 9
-    if body + 40 > size:
-        return None
-    start, end, uncompressed, crc, name_length = struct.unpack_from('<QQQII', mm, body)
-    if name_length > 8 or body + 40 + name_length > size:
-        return None
-    try:
-        compression = bytes(mm[body + 32:body + 32 + name_length]).decode('ascii')
-    except UnicodeDecodeError:
-        return None
-    records_length, = struct.unpack_from('<Q', mm, body + 32 + name_length)
-    data = body + 40 + name_length
-    if records_length > size - data:
-        return None
-    length_field, = struct.unpack_from('<Q', mm, offset + 1)
-    return _Chunk(offset, data + records_length, length_field, start, end, uncompressed, crc,
-                  compression, records_length, data)
-
-
-def _chunk_content(mm, chunk: _Chunk) -> bytes:
-    """The chunk's records, decompressed and checked; raises CorruptBagError on any mismatch."""
-    if chunk.compression not in _COMPRESSIONS:
-        raise CorruptBagError(f'unknown compression {chunk.compression!r}')
-    raw = bytes(mm[chunk.data_offset:chunk.end])
-    if chunk.compression:
-        from mcap.records import Chunk
-        from mcap.stream_reader import get_chunk_data_stream
-        # The size field only bounds zstd's output (0: the frame's own content size).
-        bound = chunk.uncompressed_size if chunk.uncompressed_size <= 1 << 32 else 0
-        record = Chunk(compression=chunk.compression, data=raw, message_start_time=0,
-                       message_end_time=0, uncompressed_crc=0, uncompressed_size=bound)
-        try:
-            stream, length = get_chunk_data_stream(record)
-            data = stream.read(length)
-        except Exception as exc:    # the decompressors raise their own types
-            raise CorruptBagError(f'cannot decompress ({chunk.compression}): {one_line(exc)}') from None
-    else:
-        data = raw
-    if chunk.uncompressed_crc:
-        crc = zlib.crc32(data)
-        if crc != chunk.uncompressed_crc:
-            raise CorruptBagError(f'CRC mismatch (stored 0x{chunk.uncompressed_crc:08x}, '
-                                  f'computed 0x{crc:08x})')
-    if len(data) != chunk.uncompressed_size:
-        mismatch = _SizeMismatch(f'holds {len(data)} bytes, its uncompressed_size field says '
-                                 f'{chunk.uncompressed_size}')
-        mismatch.size = len(data)
-        raise mismatch
-    return data
-
-
-class _SizeMismatch(CorruptBagError):
-    """A chunk's content checks out (CRC) but its uncompressed_size field does not."""
-
-
-def _intact_chunk(mm, offset: int, size: int) -> Optional[_Chunk]:
-    """The chunk at ``offset`` if its fields fit and its content matches a stored CRC, else None."""
-    chunk = _chunk_fields(mm, offset, size)
-    if chunk is None or not chunk.uncompressed_crc:
-        return None
-    try:
-        _chunk_content(mm, chunk)
-    except _SizeMismatch:
-        return chunk
-    except CorruptBagError:
-        return None
-    return chunk
-
-
-def _indexed_chunk(mm, index, size: int) -> Optional[_Chunk]:
-    """The chunk a summary's chunk index describes, laid out by the index's fields (a chunk whose
-    own compression or size fields are damaged), if its content matches its stored CRC."""
-    offset = index.chunk_start_offset
-    name = index.compression.encode('ascii', errors='replace')
-    data = offset + 9 + 40 + len(name)
-    if offset + 9 + 40 > size or data + index.compressed_size > size:
-        return None
-    crc, = struct.unpack_from('<I', mm, offset + 9 + 24)
-    chunk = _Chunk(offset, data + index.compressed_size, index.chunk_length - 9,
-                   index.message_start_time, index.message_end_time, index.uncompressed_size,
-                   crc, index.compression, index.compressed_size, data)
-    if not crc:
-        return None
-    try:
-        _chunk_content(mm, chunk)
-    except CorruptBagError:
-        return None
-    return chunk
-
-
-def _inner_records(data: bytes, strict: bool = True, kinds=None) -> list:
-    """The schemas, channels and messages in a chunk's content; raises on a damaged record
-    unless ``strict`` is False (then it returns what it read up to the damage).
-    ``kinds``: only records of these opcodes (None: schemas, channels, messages)."""
-    from mcap.opcode import Opcode
-    if kinds is None:
-        kinds = (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE)
-    elif not kinds:
-        return []
-    out, pos, length = [], 0, len(data)
-    try:
-        while pos < length:
-            if pos + 9 > length:
-                raise CorruptBagError('chunk ends inside a record header')
-            opcode, size = struct.unpack_from('<BQ', data, pos)
-            if pos + 9 + size > length:
-                raise CorruptBagError(f'{_record_name(opcode)} record runs past the end of its chunk')
-            if opcode in kinds:
-                out.append(_parse_record(opcode, data[pos + 9:pos + 9 + size]))
-            pos += 9 + size
-    except Exception as exc:
-        if strict:
-            raise CorruptBagError(one_line(exc)) from None
-    return out
-
-
-def _channels_in(data: bytes) -> set:
-    """Channel ids of the messages in damaged chunk content, as far as it reads."""
-    from mcap import records as r
-    return {m.channel_id for m in _inner_records(data, strict=False) if isinstance(m, r.Message)}
-
-
-def _next_chunk(mm, start: int, limit: int) -> Optional[_Chunk]:
-    """The first intact chunk (opcode 0x06, content matching its CRC) at or after ``start``."""
-    pos = start
-    while True:
-        pos = mm.find(b'\x06', pos, limit)
-        if pos < 0:
-            return None
-        chunk = _intact_chunk(mm, pos, limit)
-        if chunk is not None:
-            return chunk
-        pos += 1
-
-
 def scan_mcap(path, report: Optional[ScanReport] = None, records: bool = True,
               salvage: bool = False) -> Iterator[object]:
     """Yield the records of an MCAP file in file order, reading around any damage.
@@ -302,23 +111,23 @@ def scan_mcap(path, report: Optional[ScanReport] = None, records: bool = True,
             yield from _walk(mm, size, report, records, salvage)
 
 
-def _salvaged(mm, chunk: _Chunk) -> list:
+def _salvaged(mm, chunk: Chunk) -> list:
     """The messages of a chunk whose CRC fails, up to the first record whose framing breaks."""
     from mcap import records as r
     try:
-        data = _chunk_content(mm, chunk._replace(uncompressed_crc=0))
-    except _SizeMismatch as exc:
-        data = _chunk_content(mm, chunk._replace(uncompressed_crc=0, uncompressed_size=exc.size))
+        data = chunk_content(mm, chunk._replace(uncompressed_crc=0))
+    except SizeMismatch as exc:
+        data = chunk_content(mm, chunk._replace(uncompressed_crc=0, uncompressed_size=exc.size))
     except CorruptBagError:
         return []
-    return [m for m in _inner_records(data, strict=False) if isinstance(m, r.Message)]
+    return [m for m in inner_records(data, strict=False) if isinstance(m, r.Message)]
 
 
 def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = False):
     from mcap import records as r
 
     report.end_offset = len(MCAP_MAGIC)
-    seen: Dict[int, _Chunk] = {}        # offset -> chunk whose content was read (or skipped)
+    seen: Dict[int, Chunk] = {}        # offset -> chunk whose content was read (or skipped)
     index_channels: Dict[int, set] = {}  # chunk offset -> channels of the message indexes after it
     index_counts: Dict[int, int] = {}   # chunk offset -> messages its message indexes list
     chunk_indexes: list = []
@@ -326,11 +135,11 @@ def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = Fals
 
     # A closed file: the footer is at a fixed place and says where the summary starts.
     footer_at, footer = None, None
-    if size >= 2 * len(MCAP_MAGIC) + 9 + _FOOTER_BODY and mm[size - 8:] == MCAP_MAGIC:
-        at = size - 8 - 9 - _FOOTER_BODY
-        if mm[at] == _FOOTER and struct.unpack_from('<Q', mm, at + 1)[0] == _FOOTER_BODY:
+    if size >= 2 * len(MCAP_MAGIC) + 9 + FOOTER_BODY and mm[size - 8:] == MCAP_MAGIC:
+        at = size - 8 - 9 - FOOTER_BODY
+        if mm[at] == FOOTER and struct.unpack_from('<Q', mm, at + 1)[0] == FOOTER_BODY:
             footer_at = at
-            footer = _parse_record(_FOOTER, bytes(mm[at + 9:at + 9 + _FOOTER_BODY]))
+            footer = parse_record(FOOTER, bytes(mm[at + 9:at + 9 + FOOTER_BODY]))
     summary_start = None
     if footer is not None and len(MCAP_MAGIC) < footer.summary_start <= footer_at:
         summary_start = footer.summary_start
@@ -338,24 +147,24 @@ def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = Fals
     # Channel records inside chunks: a closed file repeats them in its summary.
     parse_kinds = None if records else (() if footer is not None else (0x03, 0x04))
 
-    def use_chunk(chunk: _Chunk, note: str = ''):
+    def use_chunk(chunk: Chunk, note: str = ''):
         """Check and hand on one chunk's records; a bad one is a problem, skipped."""
         report.chunks += 1
         seen[chunk.offset] = chunk
         state['last_chunk'] = chunk.offset
         try:
             try:
-                data = _chunk_content(mm, chunk)
-            except _SizeMismatch as exc:
+                data = chunk_content(mm, chunk)
+            except SizeMismatch as exc:
                 if not chunk.uncompressed_crc:
                     raise
                 note = f'{exc} (a damaged field)'
-                data = _chunk_content(mm, chunk._replace(uncompressed_size=exc.size))
-            inner = _inner_records(data, kinds=parse_kinds)
+                data = chunk_content(mm, chunk._replace(uncompressed_size=exc.size))
+            inner = inner_records(data, kinds=parse_kinds)
         except CorruptBagError as exc:
             report.bad_chunks += 1
             raw = bytes(mm[chunk.data_offset:chunk.end]) if chunk.compression == '' else b''
-            index_channels.setdefault(chunk.offset, set()).update(_channels_in(raw))
+            index_channels.setdefault(chunk.offset, set()).update(channels_in(raw))
             kept = _salvaged(mm, chunk) if salvage and records else []
             what = f'chunk at byte {chunk.offset}: {exc}'
             if kept:
@@ -374,7 +183,7 @@ def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = Fals
 
     def step_over(start: int, limit: int, what: str, summary: bool) -> Optional[int]:
         """Damaged framing at ``start``: the offset of the next intact chunk, or None (the end)."""
-        chunk = None if summary else _next_chunk(mm, start + 1, limit)
+        chunk = None if summary else next_chunk(mm, start + 1, limit)
         if chunk is None:
             report.problem(start, f'{what}; nothing after it up to byte {limit} could be read',
                            lost=not summary)
@@ -391,7 +200,7 @@ def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = Fals
                                     'bytes)', lost=not summary)
                 return
             opcode, length = struct.unpack_from('<BQ', mm, pos)
-            name = _record_name(opcode)
+            name = record_name(opcode)
             if opcode == 0 and length == 0:
                 zeros = not mm[pos:min(limit, pos + 4096)].strip(b'\0')
                 pos = step_over(pos, limit, f'zero bytes instead of a record at byte {pos} (a '
@@ -400,8 +209,8 @@ def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = Fals
                 continue
             fits = length <= limit - pos - 9
             if not summary:
-                if opcode == _CHUNK:
-                    chunk = _chunk_fields(mm, pos, limit)
+                if opcode == CHUNK:
+                    chunk = chunk_fields(mm, pos, limit)
                     if chunk is not None and chunk.end == pos + 9 + length:
                         yield from use_chunk(chunk)
                         if report.damage_offset is None:
@@ -410,9 +219,9 @@ def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = Fals
                         continue
                 # Not a well-framed chunk: one whose opcode or length field alone is damaged
                 # still reads by its fields.
-                chunk = _intact_chunk(mm, pos, limit)
+                chunk = intact_chunk(mm, pos, limit)
                 if chunk is not None:
-                    if opcode != _CHUNK:
+                    if opcode != CHUNK:
                         note = f'opcode 0x{opcode:02x} instead of a chunk\'s 0x06 (a damaged byte)'
                     else:
                         note = (f'record length {length}, its fields say {chunk.end - pos - 9} '
@@ -420,19 +229,19 @@ def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = Fals
                     yield from use_chunk(chunk, note)
                     pos = chunk.end
                     continue
-                if opcode == _CHUNK and fits:
+                if opcode == CHUNK and fits:
                     pos = step_over(pos, limit, f'chunk at byte {pos}: its fields do not fit its '
                                     f'record length {length}', summary)
                     continue
             if not fits:
-                if footer is None and _next_chunk(mm, pos + 1, limit) is None:
+                if footer is None and next_chunk(mm, pos + 1, limit) is None:
                     report.problem(pos, f'the file ends inside a {name} record ({limit - pos - 9} '
                                         f'of {length} bytes)')
                     return
                 pos = step_over(pos, limit, f'{name} record at byte {pos}: {length} bytes, past '
                                 'the end of its section', summary)
                 continue
-            if opcode not in _KNOWN_OPCODES:
+            if opcode not in KNOWN_OPCODES:
                 if opcode < 0x80:   # not a user record (0x80-0xFF): damaged framing
                     pos = step_over(pos, limit, f'record at byte {pos} with unknown opcode '
                                     f'0x{opcode:02x}', summary)
@@ -442,7 +251,7 @@ def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = Fals
                 pos += 9 + length
                 continue
             try:
-                record = _parse_record(opcode, bytes(mm[pos + 9:pos + 9 + length]))
+                record = parse_record(opcode, bytes(mm[pos + 9:pos + 9 + length]))
             except Exception as exc:    # damaged framing: nothing but an intact chunk can be trusted
                 pos = step_over(pos, limit, f'{name} record at byte {pos} unreadable '
                                 f'({type(exc).__name__}: {one_line(exc)})', summary)
@@ -496,8 +305,8 @@ def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = Fals
     for index in chunk_indexes:
         chunk = seen.get(index.chunk_start_offset)
         if chunk is None:
-            chunk = _intact_chunk(mm, index.chunk_start_offset, data_limit) or \
-                _indexed_chunk(mm, index, data_limit)
+            chunk = intact_chunk(mm, index.chunk_start_offset, data_limit) or \
+                indexed_chunk(mm, index, data_limit)
             if chunk is None:
                 if not any(p.lost and p.offset == index.chunk_start_offset for p in report.problems):
                     report.problem(index.chunk_start_offset, f'chunk at byte '
@@ -547,51 +356,3 @@ def _walk(mm, size: int, report: ScanReport, records: bool, salvage: bool = Fals
             p = report.problems[i] = p._replace(channel_ids=frozenset(p.channel_ids | channels))
         if p.lost and p.offset in index_counts:
             report.problems[i] = p._replace(messages=index_counts[p.offset])
-
-
-class IntegrityProblem(NamedTuple):
-    """One damaged place of a bag, for the tools' ``error:`` / ``warning:`` line."""
-    file: Path
-    offset: int
-    what: str                   #: ``file: what; topics in it: ...``
-    topics: List[str]
-    lost: bool
-
-
-def check_integrity(path) -> List[IntegrityProblem]:
-    """Every damaged record of the bag's MCAP files ([] when intact): chunk CRCs, framing, the
-    summary's chunk index, the summary and data section CRCs. A truncated file's missing end is
-    not listed (the readers refuse such a file on their own). Bags not stored as MCAP files
-    (sqlite3, file-compressed) are not checked: [].
-
-    :raises BagError: as :func:`.layout.bag_source`
-    """
-    from .layout import bag_source
-    source = bag_source(path)
-    if source.storage_identifier != 'mcap' or source.compression_mode == 'file':
-        return []
-    out = []
-    for file in source.files:
-        report = ScanReport(file)
-        for _ in scan_mcap(file, report, records=False):
-            pass
-        merged: Dict[int, ScanProblem] = {}     # one entry per damaged record
-        for p in report.problems:
-            if p.crash and not report.complete:
-                continue
-            known = merged.get(p.offset)
-            merged[p.offset] = p if known is None else known._replace(
-                what=f'{known.what}; {p.what.split(": ", 1)[-1]}',
-                channel_ids=known.channel_ids | p.channel_ids, lost=known.lost or p.lost)
-        out += [IntegrityProblem(Path(file), p.offset, report.describe(p), report.topics_of(p),
-                                 p.lost) for p in merged.values()]
-    return out
-
-
-def integrity_line(problems: List[IntegrityProblem]) -> str:
-    """The first problem and how many more, on one line."""
-    line = problems[0].what
-    if len(problems) > 1:
-        line += f' (and {len(problems) - 1} more damaged record(s), at byte(s) ' + \
-            ', '.join(str(p.offset) for p in problems[1:6]) + (', ...' if len(problems) > 6 else '') + ')'
-    return line

@@ -36,7 +36,7 @@ import time
 from typing import Dict, Iterator, List, NamedTuple, Optional, Sequence, Tuple
 
 import sm_bag as bag
-from sm_bag import integrity
+from sm_bag.cli import checks
 from sm_runtime.dds_profile import use_fastdds_profile
 
 PROG = 'sm_replay'
@@ -195,8 +195,8 @@ def build_parser() -> argparse.ArgumentParser:
         prog=PROG, description=DESCRIPTION, epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('bag', metavar='BAG', help='bag directory (with metadata.yaml or *.mcap) or a .mcap file')
-    integrity.add_ignore_crc(parser)
-    parser.add_argument('--allow-short', action='store_true', help=integrity.ALLOW_SHORT_HELP)
+    checks.add_ignore_crc(parser)
+    parser.add_argument('--allow-short', action='store_true', help=checks.ALLOW_SHORT_HELP)
     sel = parser.add_argument_group('topics')
     sel.add_argument('--topics', nargs='+', type=normalize_topic, metavar='TOPIC',
                      help='replay only these topics (exact names; default: all)')
@@ -1005,7 +1005,7 @@ def main(argv=None) -> int:
     controls = None
     try:
         # Every chunk, also of topics not replayed: a damaged bag is refused before anything is sent.
-        if not integrity.check(PROG, args.bag, args.ignore_crc):
+        if not checks.check(PROG, args.bag, args.ignore_crc):
             return EXIT_USAGE
         info = bag.bag_info(args.bag)
         selection = select_topics(list(info.topics), args.topics, args.exclude, args.remap, bool(args.clock))
@@ -1025,7 +1025,7 @@ def main(argv=None) -> int:
             raise ReplayError(f'bag {args.bag} has no message on the replayed topics')
         # What the bag holds against what it says it holds: a shortfall is refused (exit 1) unless --allow-short.
         held = bag.count_messages(args.bag, list(selection.outputs), check_crcs=not args.ignore_crc)
-        if not integrity.check_counts(PROG, args.bag, held, list(selection.outputs), args.allow_short):
+        if not checks.check_counts(PROG, args.bag, held, list(selection.outputs), args.allow_short):
             return EXIT_FAILURE
         source.held = held
         if source.end_ns is not None and args.start_offset and \

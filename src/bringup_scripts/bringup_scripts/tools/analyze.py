@@ -15,7 +15,7 @@ from sm_bag import BagError, count_messages
 from ..experiments.bag_analysis import EXIT_INCOMPLETE, describe_incomplete, run_config, trace_from_bag
 from ..experiments.paper import write_report
 from ..experiments.trace import summarize
-from sm_bag import integrity
+from sm_bag.cli import checks
 
 
 def _error(message):
@@ -34,14 +34,14 @@ def main(argv=None):
     parser.add_argument('--allow-incomplete', action='store_true',
                         help='analyse runs with samples missing from the bag: NaN there (in the .npz), counted in '
                              'results.json (incomplete_samples); without it such a bag exits with status 3')
-    integrity.add_ignore_crc(parser)
+    checks.add_ignore_crc(parser)
     args = parser.parse_args(argv)
     results, traces, configs = [], {}, {}
     for bag in args.bags:
         try:
-            if not integrity.check('sm_analyze', bag, args.ignore_crc):
+            if not checks.check('sm_analyze', bag, args.ignore_crc):
                 return 1
-            if not integrity.check_counts('sm_analyze', bag, count_messages(bag, check_crcs=not args.ignore_crc)):
+            if not checks.check_counts('sm_analyze', bag, count_messages(bag, check_crcs=not args.ignore_crc)):
                 return 1
             config = run_config(bag)
             trace = trace_from_bag(bag, config, check_crcs=not args.ignore_crc)

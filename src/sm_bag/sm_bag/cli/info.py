@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import List
 
 import sm_bag as bag
-from sm_bag import integrity
+from sm_bag.cli import checks
 
 PROG = 'sm_info'
 #: Width of the longest label ("Topic information: ") in rosbag2's layout.
@@ -123,7 +123,7 @@ def main(argv=None) -> int:
     sys.stdout.flush()
     held = {name: t.message_count for name, t in info.topics.items() if t.message_count is not None}
     try:
-        if not integrity.check_counts(PROG, args.bag, held, list(held)):
+        if not checks.check_counts(PROG, args.bag, held, list(held)):
             return 1
     except bag.BagError as exc:
         print(f'{PROG}: error: {" ".join(str(exc).split())}', file=sys.stderr)
