@@ -571,7 +571,7 @@ def test_bad_inputs_give_one_line_errors(tmp_path):
 
 
 def test_help_documents_every_option():
-    from sm_bag_transport.replay import build_parser
+    from sm_bag_transport.options import build_parser
     proc = subprocess.run(replay_argv('--help'), capture_output=True, text=True, timeout=START_TIMEOUT)
     assert proc.returncode == 0
     for action in build_parser()._actions:

@@ -37,7 +37,7 @@ import signal
 import sys
 
 import sm_bag as bag
-from sm_runtime.process import STOP_SIGNALS, StopSignals, own_arguments
+from sm_runtime.process import STOP_SIGNALS, StopSignals, own_arguments, ros_arguments
 
 from .recorder import DEFAULT_DEPTH, FLUSH_PERIOD, POLLING_INTERVAL_MS, PUBLISH_TIMES, record
 
@@ -182,7 +182,7 @@ def main(argv=None):
         parser.error('nothing to record: give --topic NAME[:TYPE], --all or --regex REGEX')
     # The stop flag is polled between spin_once calls: the bag is closed before rclpy shuts down.
     with StopSignals(STOP_SIGNALS + (signal.SIGHUP,)) as stop:
-        return record(args, argv, stop)
+        return record(args, ros_arguments(argv), stop)
 
 
 if __name__ == '__main__':

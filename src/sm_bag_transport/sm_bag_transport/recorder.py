@@ -263,8 +263,7 @@ def _summary(writer):
 
 def record(args, ros_args, stop):
     """Record what ``args`` (``sm_record``'s parsed options) select until ``stop`` (a :class:`StopSignals`)
-    or ``--max-duration``; returns the exit code. ``ros_args``: the whole command line (rclpy picks
-    its ROS arguments). The bag is closed before rclpy shuts down: a rare hang there costs nothing."""
+    or ``--max-duration``; returns the exit code. ``ros_args``: the command line's ROS arguments. The bag is closed before rclpy shuts down: a rare hang there costs nothing."""
     outcome = {'code': 0}
     cleanups = []
     try:

@@ -9,8 +9,8 @@ the launcher:
 - :func:`ros_context`: ``rclpy.init`` into a context of its own with rclpy's signal handlers off and
   the workspace's Fast DDS profile set; on the way out the caller's cleanups run, then rclpy shuts
   down under :func:`exit_if_stuck` (its shutdown rarely hangs: ~1 in 170 runs).
-- :func:`own_arguments`: the command line without its ROS arguments (rclpy's ``remove_ros_args``),
-  malformed ROS arguments reported as a usage error (exit 2).
+- :func:`own_arguments`: the command line without its ROS arguments, malformed ROS arguments
+  reported as a usage error (exit 2); :func:`ros_arguments`: only those, for ``rclpy.init``.
 - :func:`error_line`: the one ``PROG: error: ...`` line of a refused input.
 """
 
@@ -129,18 +129,48 @@ def ros_context(prog, ros_args, cleanups=(), exit_code=lambda: EXIT_OK, timeout=
 
 
 def own_arguments(prog, argv, parser=None):
-    """``argv`` without its ROS arguments (``--ros-args ... [--]``), as rclpy's ``remove_ros_args``.
+    """``argv`` without its ROS arguments (each ``--ros-args ... [--]`` block, :func:`ros_arguments`).
 
-    Malformed ROS arguments: ``parser.error`` (exit 2) if a parser is given, else ValueError.
+    rclpy's ``remove_ros_args`` would also drop a bare ``NAME:=VALUE`` (a deprecated remap rule to
+    rcl), which a command's own options may hold (``sm_replay --remap a:=b``); it only checks the
+    blocks here. Malformed ROS arguments: ``parser.error`` (exit 2) if a parser is given, else ValueError.
     """
     from rclpy.utilities import remove_ros_args
     try:
-        return remove_ros_args([prog, *argv])[1:]
+        remove_ros_args([prog, *ros_arguments(argv)])
     except RuntimeError as exc:     # rclpy's RCLInvalidROSArgsError (its class is not public)
         message = ' '.join(str(exc).split())
         if parser is not None:
             parser.error(message)
         raise ValueError(message) from None
+    own, inside = [], False
+    for arg in argv:
+        if arg == '--ros-args':
+            inside = True
+        elif inside and arg == '--':
+            inside = False
+        elif not inside:
+            own.append(arg)
+    return own
+
+
+def ros_arguments(argv):
+    """The ROS arguments of ``argv``: each ``--ros-args ... [--]`` block, for ``rclpy.init``.
+
+    rclpy has no public function for this part. Only these go to rcl: it still reads a bare
+    ``old:=new`` outside them as a (deprecated) remap rule, which would take a command's own
+    ``NAME:=VALUE`` options (``sm_replay --remap``) for one.
+    """
+    ros, inside = [], False
+    for arg in argv:
+        if arg == '--ros-args':
+            inside = True
+            ros.append(arg)
+        elif inside and arg == '--':
+            inside = False
+        elif inside:
+            ros.append(arg)
+    return ros
 
 
 def error_line(prog, message, stream=None):

@@ -10,7 +10,7 @@ import textwrap
 
 import pytest
 
-from sm_runtime.process import StopSignals, exit_if_stuck, own_arguments
+from sm_runtime.process import StopSignals, exit_if_stuck, own_arguments, ros_arguments
 
 #: Prints 'ready', then the count of stop requests after each; prints the first signal's name and
 #: exits 0 after ``wanted`` requests.
@@ -78,6 +78,13 @@ def test_a_stuck_block_ends_the_process_with_the_exit_code_it_had():
     assert subprocess.run([sys.executable, '-c', code]).returncode == 7
     with exit_if_stuck(9, timeout=60.0):
         pass                            # a block that ends cancels it: this process goes on
+
+
+def test_only_the_ros_arguments_go_to_rcl():
+    argv = ['b', '--remap', 'a:=c', '--ros-args', '--log-level', 'warn', '--', '--loop']
+    assert own_arguments('prog', argv) == ['b', '--remap', 'a:=c', '--loop']
+    assert ros_arguments(argv) == ['--ros-args', '--log-level', 'warn']
+    assert ros_arguments(['b']) == [] and own_arguments('prog', ['b']) == ['b']
 
 
 def test_own_arguments_leaves_out_the_ros_arguments():

@@ -25,7 +25,7 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 import sm_bag as bag
-from sm_runtime.process import StopSignals, own_arguments, ros_context
+from sm_runtime.process import StopSignals, own_arguments, ros_arguments, ros_context
 
 #: An observer's QoS: best effort (matches reliable publishers, never asks for resends), short queue.
 VIEW_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE,
@@ -108,15 +108,15 @@ def main(argv=None):
               file=sys.stderr)
         return 2
     with StopSignals() as stop:
-        return serve(server, topics, args, argv, stop)
+        return serve(server, topics, args, ros_arguments(argv), stop)
 
 
-def serve(server, topics, args, argv, stop):
+def serve(server, topics, args, ros_args, stop):
     """Forward ``topics`` to the Foxglove ``server`` until ``stop``; returns the exit code."""
     node = None
     cleanups = [server.stop]
     try:
-        with ros_context('sm_view', argv, cleanups) as context:
+        with ros_context('sm_view', ros_args, cleanups) as context:
             node = Viewer(topics, args.use_sim_time, context, foxglove_channel)
             cleanups.append(node.destroy_node)
             executor = SingleThreadedExecutor(context=context)
