@@ -11,6 +11,11 @@ def fastdds_profile_path():
     return os.path.join(os.path.dirname(os.path.abspath(__file__)), 'fastdds_profile.xml')
 
 
+def fastdds_udp_profile_path():
+    """The same writers over UDPv4 only, no shared memory: processes on hosts apart (docs/hosts.md)."""
+    return os.path.join(os.path.dirname(os.path.abspath(__file__)), 'fastdds_udp_profile.xml')
+
+
 def use_fastdds_profile(env=os.environ):
     """Point Fast DDS at :func:`fastdds_profile_path` unless ``env`` names profiles of its own.
 

@@ -148,19 +148,21 @@ def progress_watchdog(bag_dir, stall_timeout):
                          describe=lambda ns: f'the sample stamped {ns / 1e9:.3f} s')
 
 
-def run_graph(config, out_dir, mode='lockstep', stall_timeout=DEFAULT_STALL_TIMEOUT, domain_id=None, realtime=None,
-              serialized_io=True, publish_time='receive'):
-    """Run ``config`` through the graph; returns ``(trace, {'bag': path, 'domain_id': id})``.
+@dataclass(frozen=True)
+class GraphRun:
+    """One case's processes, ready to start: what :func:`prepare_graph` wrote and evaluated."""
 
-    ``stall_timeout``: s; the run is aborted (LaunchError) once the bag has had no new controller
-    sample for this long (:func:`progress_watchdog`), however long the whole run takes. Without a
-    recorder (real time, ``record=False``) nothing watches progress.
+    processes: list     #: paper.launch.yaml's ProcessDescriptions, in start order
+    run_dir: str        #: runs/<case>: params.yaml, logs/
+    bag_dir: str        #: bags/<case> (absent until the recorder creates it)
+    record_bag: bool
+    realtime: RealtimeOptions
 
-    ``serialized_io``: see :func:`node_parameters`. ``publish_time``: the recorder's (``sm_record
-    --publish-time``): 'receive' costs half the CPU per message, 'source' keeps the senders' timestamps
-    (``bench/bench_graph.py`` reads where a sample's time goes from them).
 
-    ``realtime``: :class:`RealtimeOptions` (default ones if None); with ``record=False`` the trace is None.
+def prepare_graph(config, out_dir, mode='lockstep', realtime=None, serialized_io=True, publish_time='receive'):
+    """Write ``config``'s params file (start barrier included in lock-step) and evaluate paper.launch.yaml.
+
+    Arguments as :func:`run_graph`'s; an old bag of the case is removed.
     """
     from .batch import initial_joints
     run_dir = os.path.join(out_dir, 'runs', config.name)
@@ -179,12 +181,30 @@ def run_graph(config, out_dir, mode='lockstep', stall_timeout=DEFAULT_STALL_TIME
     params_file = os.path.join(run_dir, 'params.yaml')
     with open(params_file, 'w') as f:
         f.write(params_yaml(params))
+    return GraphRun(graph_processes(config, mode, params_file, bag_dir, record_bag, run_dir, publish_time),
+                    run_dir, bag_dir, record_bag, realtime)
 
-    processes = graph_processes(config, mode, params_file, bag_dir, record_bag, run_dir, publish_time)
+
+def run_graph(config, out_dir, mode='lockstep', stall_timeout=DEFAULT_STALL_TIMEOUT, domain_id=None, realtime=None,
+              serialized_io=True, publish_time='receive'):
+    """Run ``config`` through the graph; returns ``(trace, {'bag': path, 'domain_id': id})``.
+
+    ``stall_timeout``: s; the run is aborted (LaunchError) once the bag has had no new controller
+    sample for this long (:func:`progress_watchdog`), however long the whole run takes. Without a
+    recorder (real time, ``record=False``) nothing watches progress.
+
+    ``serialized_io``: see :func:`node_parameters`. ``publish_time``: the recorder's (``sm_record
+    --publish-time``): 'receive' costs half the CPU per message, 'source' keeps the senders' timestamps
+    (``bench/bench_graph.py`` reads where a sample's time goes from them).
+
+    ``realtime``: :class:`RealtimeOptions` (default ones if None); with ``record=False`` the trace is None.
+    """
+    run = prepare_graph(config, out_dir, mode, realtime, serialized_io, publish_time)
+    realtime, record_bag, bag_dir, processes = run.realtime, run.record_bag, run.bag_dir, run.processes
     claimed = False
     if domain_id is None:
         domain_id, claimed = domain_for_run()
-    group = ProcessGroup(os.path.join(run_dir, 'logs'), graph_environment(domain_id))
+    group = ProcessGroup(os.path.join(run.run_dir, 'logs'), graph_environment(domain_id))
     watchdog = progress_watchdog(bag_dir, stall_timeout) if record_bag else None
     try:
         start_all(group, processes)
