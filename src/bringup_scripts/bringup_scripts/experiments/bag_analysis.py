@@ -55,10 +55,11 @@ TOPIC_TYPES = {
 _STATE_LENGTH = 16
 
 
-def check_topic_types(path):
-    """Raise BagError if a topic trace_from_bag reads has another type in the bag."""
+def check_topic_types(path, namespace=''):
+    """Raise BagError if a topic trace_from_bag reads (under ``namespace``) has another type in the bag."""
     types = bag_topics(path)
     for topic, expected in TOPIC_TYPES.items():
+        topic = namespace + topic
         found = types.get(topic)
         if found is not None and found != expected:
             raise BagError(f'bag {path}: topic {topic} has type {found}, expected {expected}')
@@ -138,7 +139,7 @@ def _joint_count(path, by_topic):
     return lengths.pop()
 
 
-def trace_from_bag(path, config=None, lockstep=True, check_crcs=True):
+def trace_from_bag(path, config=None, lockstep=True, check_crcs=True, namespace=''):
     """A :class:`Trace` with the same fields the batch engine records; time starts at the first sample.
 
     ``lockstep``: samples are k * Ts for every k the loop ran; otherwise (real time) the samples the
@@ -149,12 +150,14 @@ def trace_from_bag(path, config=None, lockstep=True, check_crcs=True):
     (``trace.partial``): the samples after its last complete one, where the cut split a sample, are
     left out (``trace.dropped_last``).
     ``check_crcs``: as :func:`.bag.read` (False: ``sm_analyze --ignore-crc``).
+    ``namespace``: the graph's namespace, e.g. ``/robot_1`` (a fleet's bag: ``experiments.fleet``).
     """
     config = run_config(path) if config is None else config
-    check_topic_types(path)
+    namespace = namespace.rstrip('/')
+    check_topic_types(path, namespace)
     by_topic = {t: {} for t in _PER_SAMPLE}
-    for item in read(path, list(_PER_SAMPLE), check_crcs=check_crcs):
-        by_topic[item.topic][_stamp(item.msg)] = item.msg
+    for item in read(path, [namespace + t for t in _PER_SAMPLE], check_crcs=check_crcs):
+        by_topic[item.topic[len(namespace):]][_stamp(item.msg)] = item.msg
     if not by_topic[_STATE]:
         raise BagError(f'bag {path} has no {_STATE} messages')
     sample_ns = int(round(config.sample_time * 1e9))  # as the simulator stamps (ros_io.seconds_to_ns)
