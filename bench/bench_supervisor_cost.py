@@ -14,9 +14,12 @@ runs, in the same run one after the other:
   supervisor spins) that takes the same two messages, pairs them by stamp and sends one JointState
   with the pair's stamp on ``path_speed_stamped``.
 
-Figures per pair after a warm-up: the node's CPU (user + system, ``/proc/PID/stat``, read by the
-controller at the start and the end of the measured pairs), answer latency p50/p99 (pair stamp ->
-answer received by the controller) and the answers that did not come. ``--profile`` also runs the
+Figures per pair after a warm-up: the node's CPU per answered pair (user + system, ``/proc/PID/stat``,
+read by the controller at the start and the end of the measured pairs; idle work such as timers and
+discovery included) and as a share of one core, answer latency p50/p99 (pair stamp -> answer
+received by the controller) and the answers that did not come. The nodes take turns, ``--repeat``
+rounds of each, and the table shows each figure's median over the rounds, so that a machine whose
+load changes (other jobs) weighs on every node alike; the load average is printed beside it. ``--profile`` also runs the
 shipped supervisor at 1 kHz under cProfile and prints where its time goes.
 
 ``tools/run python bench/bench_supervisor_cost.py [--quick] [--profile]``; ``bench/run_all.py`` runs it.
@@ -85,7 +88,8 @@ def controller_role(rate_hz, pairs, warmup, node_pid):
     latency = np.array([received[s] - s for s in sent if s in received]) / 1e3
     print(RESULT + json.dumps({
         'pairs': len(sent), 'answered': int(latency.size),
-        'cpu_us_per_pair': (cpu['end'] - cpu['start']) / len(sent) * 1e6,
+        'cpu_us_per_pair': (cpu['end'] - cpu['start']) / max(latency.size, 1) * 1e6,
+        'cpu_share': (cpu['end'] - cpu['start']) / (cpu['t1'] - cpu['t0']),
         'latency_p50_us': float(np.percentile(latency, 50)) if latency.size else None,
         'latency_p99_us': float(np.percentile(latency, 99)) if latency.size else None,
         'wall_s': cpu['t1'] - cpu['t0']}), flush=True)
@@ -181,6 +185,7 @@ def print_profile(path, limit=18):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='fewer pairs')
+    parser.add_argument('--repeat', type=int, default=3, metavar='N', help='rounds of each node (default %(default)s; --quick: 1)')
     parser.add_argument('--profile', action='store_true', help='also profile the supervisor at 1 kHz (cProfile)')
     parser.add_argument('--out', default=os.path.join('out', 'bench', 'supervisor_cost'), help='logs (default %(default)s)')
     parser.add_argument('--role', choices=('controller', 'bare'), help=argparse.SUPPRESS)
@@ -195,24 +200,30 @@ def main(argv=None):
         return bare_role()
 
     sys.path.insert(0, HERE)  # ring.read_marker
+    import numpy as np
     from sm_launch import domains
     domain_id = domains.claim()
     pairs, warmup = (1000, 200) if args.quick else (4000, 500)
-    rows = []
-    for rate in RATES_HZ:
-        for label in NODES:
-            result = run_one(args.out, domain_id, label, rate, pairs, warmup)
-            rows.append((rate, label, result))
-            print(f'  {label} at {rate} Hz: done', file=sys.stderr)
-    print(f'\nSupervisor cost beside a minimal controller ({pairs} pairs after {warmup} warm-up, real time)')
-    print(f'{"rate":>6} {"node":18} {"CPU us/pair":>12} {"x bare":>7} {"p50 us":>8} {"p99 us":>8} {"x bare p50":>10}'
-          f' {"answered":>9}')
-    bare = {rate: result for rate, label, result in rows if label == 'bare node'}
-    for rate, label, result in rows:
-        ratio = result['cpu_us_per_pair'] / bare[rate]['cpu_us_per_pair']
-        p50_ratio = result['latency_p50_us'] / bare[rate]['latency_p50_us']
-        print(f'{rate:>4}Hz {label:18} {result["cpu_us_per_pair"]:12.1f} {ratio:7.2f} {result["latency_p50_us"]:8.0f} '
-              f'{result["latency_p99_us"]:8.0f} {p50_ratio:10.2f} {result["answered"]:>4}/{result["pairs"]}')
+    repeat = 1 if args.quick else args.repeat
+    load = [os.getloadavg()[0]]
+    runs = {}
+    for round_index in range(repeat):
+        for rate in RATES_HZ:
+            for label in NODES:
+                runs.setdefault((rate, label), []).append(run_one(args.out, domain_id, label, rate, pairs, warmup))
+        print(f'  round {round_index + 1}/{repeat} done', file=sys.stderr)
+    load.append(os.getloadavg()[0])
+    rows = {key: {name: float(np.median([r[name] for r in results])) for name in results[0]}
+            for key, results in runs.items()}
+    print(f'\nSupervisor cost beside a minimal controller, real time: medians of {repeat} rounds of {pairs} pairs '
+          f'after {warmup} warm-up; load average {load[0]:.1f} -> {load[1]:.1f} on {os.cpu_count()} CPUs')
+    print(f'{"rate":>6} {"node":18} {"CPU us/pair":>12} {"x bare":>7} {"% core":>7} {"p50 us":>8} {"p99 us":>8}'
+          f' {"x bare p50":>10} {"answered":>9}')
+    for (rate, label), row in rows.items():
+        bare = rows[(rate, 'bare node')]
+        print(f'{rate:>4}Hz {label:18} {row["cpu_us_per_pair"]:12.1f} {row["cpu_us_per_pair"] / bare["cpu_us_per_pair"]:7.2f}'
+              f' {100 * row["cpu_share"]:7.1f} {row["latency_p50_us"]:8.0f} {row["latency_p99_us"]:8.0f}'
+              f' {row["latency_p50_us"] / bare["latency_p50_us"]:10.2f} {row["answered"]:>5.0f}/{row["pairs"]:.0f}')
     if args.profile:
         path = os.path.join(os.path.abspath(args.out), 'supervisor-1000.prof')
         run_one(args.out, domain_id, 'supervisor', 1000, pairs, warmup, profile_path=path)

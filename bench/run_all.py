@@ -10,9 +10,11 @@ misses, CPU per sample) and ``bench_optimal.py`` (the supervisor's moving time a
 constant speeds over the minimum time T*, chattering against eq. 23) and ``bench_beyond.py``
 (acceleration limits and the smooth switching law) and ``bench_lean.py`` (the lean critical path
 side by side: rings on message objects and on CDR bytes, the lock-step graph with ``serialized_io``
-true and false, real time at 1 and 2 ms). Each runs in a process of
-its own, one after the other, so none disturbs another's timings. About 19 min (``--quick``:
-about 5 min).
+true and false, real time at 1 and 2 ms) and ``bench_supervisor_cost.py`` (the real-time supervisor
+beside a minimal controller at 250 Hz and 1 kHz against a bare rclpy node: CPU per pair, answer
+latency, and a profile). Each runs in a process of
+its own, one after the other, so none disturbs another's timings. About 25 min (``--quick``:
+about 6 min).
 
 Run through the workspace environment: ``tools/run python bench/run_all.py [--quick]``
 (``make bench`` does this).
@@ -25,7 +27,7 @@ import sys
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-BENCHES = ('core', 'graph', 'recorder', 'realtime', 'optimal', 'beyond', 'lean')
+BENCHES = ('core', 'graph', 'recorder', 'realtime', 'optimal', 'beyond', 'lean', 'cost')
 
 
 def main(argv=None):
@@ -56,6 +58,8 @@ def main(argv=None):
         runs.append(('bench_beyond.py', common + ['--out', os.path.join('out', 'bench')]))
     if args.only in (None, 'lean'):
         runs.append(('bench_lean.py', common))
+    if args.only in (None, 'cost'):
+        runs.append(('bench_supervisor_cost.py', common + ['--profile']))
 
     t0 = time.perf_counter()
     failed = []
