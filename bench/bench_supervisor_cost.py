@@ -10,8 +10,8 @@ runs, in the same run one after the other:
   ``sample_time`` = the controller's period), as shipped: per pair it publishes ``path_speed``,
   ``path_speed_stamped`` and ``supervisor_state``;
 * **supervisor, lean**: the same with ``state_decimation: 1000`` (``supervisor_state`` every 1000th pair);
-* **bare node**: a plain rclpy node (message objects, EventsExecutor ``spin_once`` loop, as the
-  supervisor spins) that takes the same two messages, pairs them by stamp and sends one JointState
+* **bare node**: a plain rclpy node (message objects, spun by the supervisor's own loop,
+  ``ros_io.spin``) that takes the same two messages, pairs them by stamp and sends one JointState
   with the pair's stamp on ``path_speed_stamped``.
 
 Figures per pair after a warm-up: the node's CPU per answered pair (user + system, ``/proc/PID/stat``,
@@ -21,6 +21,10 @@ received by the controller) and the answers that did not come. The nodes take tu
 rounds of each, and the table shows each figure's median over the rounds, so that a machine whose
 load changes (other jobs) weighs on every node alike; the load average is printed beside it. ``--profile`` also runs the
 shipped supervisor at 1 kHz under cProfile and prints where its time goes.
+
+The supervisor drops inputs beyond its real-time budget (``pairing.INPUT_BUDGET``: 32 per 10 ms,
+a flood guard); a controller that falls behind on a loaded machine and then catches up in a burst
+loses those pairs' answers there (the ``answered`` column), the bare node has no such guard.
 
 ``tools/run python bench/bench_supervisor_cost.py [--quick] [--profile]``; ``bench/run_all.py`` runs it.
 """
@@ -103,7 +107,6 @@ def bare_role():
     """The bare node: pairs the two inputs by stamp, answers each pair with one JointState."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
-    from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import JointState
 
     from sm_speed_supervisor import ros_io
@@ -127,15 +130,11 @@ def bare_role():
 
     node.create_subscription(JointState, 'joint_speed_desired', take('d'), ros_io.STREAM_QOS)
     node.create_subscription(JointState, 'joint_speed_saturated', take('ds'), ros_io.STREAM_QOS)
-    executor = EventsExecutor(context=node.context)
-    executor.add_node(node)
     try:
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.05)
+        ros_io.spin(node)  # the supervisor's own spin loop (EventsExecutor, spin_once)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        executor.shutdown()
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
@@ -174,12 +173,14 @@ def run_one(out_dir, domain_id, label, rate_hz, pairs, warmup, profile_path=None
     return result
 
 
-def print_profile(path, limit=18):
+def print_profile(path, limit=12):
+    """The profile's top functions by own time, then this workspace's by cumulative time."""
     import pstats
     stats = pstats.Stats(path)
-    stats.sort_stats('tottime')
-    print(f'\nWhere the shipped supervisor spends its time at 1 kHz (cProfile, top {limit} by own time):')
-    stats.print_stats(limit)
+    print(f'\nWhere the shipped supervisor spends its time at 1 kHz (cProfile, start-up included), top {limit} by own time:')
+    stats.sort_stats('tottime').print_stats(limit)
+    print("The supervisor's own code (sm_speed_supervisor, joint_state_cdr) by cumulative time:")
+    stats.sort_stats('cumulative').print_stats(r'sm_speed_supervisor/|joint_state_cdr/', limit)
 
 
 def main(argv=None):

@@ -33,6 +33,26 @@ STALL_SAMPLE = 300
 STALL_S = 3.0
 
 
+def test_fleet_launch_gives_each_robot_its_namespace_clock_and_bag(tmp_path):
+    from sm_launch import yaml_launch
+    from bringup_scripts.experiments.fleet import fleet_launch_file
+    procs = yaml_launch.load(fleet_launch_file()).evaluate(
+        {'robots': '2', 'bag': str(tmp_path / 'bags'), 'robot_2_scenario': 'singular'}, params_dir=str(tmp_path))
+    assert [p.name for p in procs] == [f'robot_{i}.{node}' for i in (1, 2) for node in (
+        'sm_record', 'puma_sim', 'sm_speed_supervisor', 'kinematic_controller')]
+    assert not any(p.shutdown_on_exit for p in procs)  # the first controller to finish must not end the others
+    for p in procs:
+        robot, node = p.name.split('.')
+        assert f'__ns:=/{robot}' in p.argv
+        assert ('/clock:=clock' in p.argv) == (node in ('sm_record', 'puma_sim')), p.argv
+        if node == 'sm_record':
+            assert p.argv[p.argv.index('--output') + 1] == str(tmp_path / 'bags' / robot)
+        if node == 'puma_sim':
+            scenario = 'singular' if robot == 'robot_2' else 'regular'
+            assert any(a.endswith(f'puma_sim/config/{scenario}.yaml') for a in p.argv), p.argv
+    assert len(yaml_launch.load(fleet_launch_file()).evaluate({'robots': '1'}, params_dir=str(tmp_path))) == 4
+
+
 def assert_each_equals_its_batch_run(results):
     assert sorted(results) == ['robot_1', 'robot_2', 'robot_3']
     for name, (robot, trace) in results.items():

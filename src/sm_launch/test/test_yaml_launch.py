@@ -421,7 +421,8 @@ SHIPPED = sorted(glob.glob(os.path.join(SRC, '*', 'launch', '*.launch.yaml')))
 
 def test_every_shipped_launch_file_is_found():
     assert [os.path.relpath(p, SRC) for p in SHIPPED] == [
-        'bringup_scripts/launch/paper.launch.yaml', 'sm_speed_supervisor/launch/supervisor.launch.yaml']
+        'bringup_scripts/launch/fleet.launch.yaml', 'bringup_scripts/launch/paper.launch.yaml',
+        'sm_speed_supervisor/launch/supervisor.launch.yaml']
 
 
 @pytest.mark.parametrize('path', SHIPPED, ids=os.path.basename)
