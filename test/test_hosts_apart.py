@@ -1,9 +1,10 @@
 """Hosts apart: the supervisor and the recorder on one host, the simulator and the controller on another.
 
-The two hosts are two network namespaces joined by a veth pair (10.213.7.1/24 and .2/24, multicast
-routed over the link), so the only way between them is the network. DDS runs over UDPv4 alone
-(``sm_runtime/fastdds_udp_profile.xml``: no shared memory, no data sharing) with
-``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``: discovery crosses the link by multicast. Processes in a
+The two hosts are two network namespaces joined by a veth pair (10.213.7.1/24 and .2/24), so the
+only way between them is the network. DDS runs over UDPv4 alone (``sm_runtime/fastdds_udp_profile.xml``:
+no shared memory, no data sharing) with ``ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET``; discovery crosses
+the link by multicast (a multicast route over it), and again with no multicast route and
+``ROS_STATIC_PEERS`` naming both hosts. Processes in a
 namespace still see the machine's /dev/shm, so the test reads every process's memory map while the
 loop runs and requires that none maps a Fast DDS segment: the samples went over UDP.
 
@@ -50,16 +51,19 @@ def _remove_namespaces():
             _ip('netns', 'del', ns)
 
 
-@pytest.fixture(scope='module')
-def hosts():
-    """The two namespaces, each with its end of the veth pair up, lo up and a multicast route."""
+@pytest.fixture(scope='module', params=['multicast', 'static peers'])
+def hosts(request):
+    """The two namespaces, each with its end of the veth pair up and lo up; ``multicast``: with a
+    multicast route over the link (discovery by multicast), ``static peers``: without one (discovery
+    only by unicast to ROS_STATIC_PEERS, as where multicast does not pass)."""
     veth = [f'{ns}v' for ns in NETNS]
     steps = [('netns', 'add', NETNS[0]), ('netns', 'add', NETNS[1]),
              ('link', 'add', veth[0], 'type', 'veth', 'peer', 'name', veth[1])]
     for ns, dev, address in zip(NETNS, veth, ADDRESSES):
         steps += [('link', 'set', dev, 'netns', ns), ('-n', ns, 'addr', 'add', address, 'dev', dev),
-                  ('-n', ns, 'link', 'set', dev, 'up'), ('-n', ns, 'link', 'set', 'lo', 'up'),
-                  ('-n', ns, 'route', 'add', '224.0.0.0/4', 'dev', dev)]
+                  ('-n', ns, 'link', 'set', dev, 'up'), ('-n', ns, 'link', 'set', 'lo', 'up')]
+        if request.param == 'multicast':
+            steps.append(('-n', ns, 'route', 'add', '224.0.0.0/4', 'dev', dev))
     try:
         for step in steps:
             try:
@@ -76,7 +80,7 @@ def hosts():
         if reason:
             print(reason, file=sys.stderr)
             pytest.skip(reason)
-        yield NETNS
+        yield NETNS, request.param
     finally:
         _remove_namespaces()
 
@@ -104,7 +108,10 @@ def test_lockstep_across_two_hosts_over_udp_equals_the_batch_engine(hosts, tmp_p
     for variable in FASTDDS_PROFILES_VARIABLES:
         env.pop(variable, None)
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET', FASTRTPS_DEFAULT_PROFILES_FILE=fastdds_udp_profile_path())
-    processes = [dataclasses.replace(p, argv=['ip', 'netns', 'exec', hosts[HOST_OF[p.name]], *p.argv])
+    namespaces_made, discovery = hosts
+    if discovery == 'static peers':  # both hosts: a host's own processes find each other the same way
+        env['ROS_STATIC_PEERS'] = ';'.join(a.split('/')[0] for a in ADDRESSES)
+    processes = [dataclasses.replace(p, argv=['ip', 'netns', 'exec', namespaces_made[HOST_OF[p.name]], *p.argv])
                  for p in run.processes]
     assert sorted(p.name for p in processes) == sorted(HOST_OF)
     group = ProcessGroup(os.path.join(run.run_dir, 'logs'), env)
