@@ -8,7 +8,8 @@ the link by multicast (a multicast route over it), and again with no multicast r
 namespace still see the machine's /dev/shm, so the test reads every process's memory map while the
 loop runs and requires that none maps a Fast DDS segment: the samples went over UDP.
 
-Lock-step across the link equals the batch engine to 1e-9. Making namespaces needs root (CAP_NET_ADMIN);
+Lock-step across the link equals the batch engine to 1e-9; real time across it keeps the bounds
+``test_realtime_graph.py`` checks on one host. Making namespaces needs root (CAP_NET_ADMIN);
 where they cannot be made the test is skipped with the reason. The namespaces are named after this
 process and removed afterwards, also on failure (removing one removes its end of the veth pair and
 so the pair).
@@ -100,10 +101,13 @@ def _net_namespace(pid):
         return None
 
 
-@pytest.mark.slow
-def test_lockstep_across_two_hosts_over_udp_equals_the_batch_engine(hosts, tmp_path):
-    config = dataclasses.replace(paper_case('regular', 4), lambda_end=2.0)
-    run = prepare_graph(config, str(tmp_path))
+def run_across_hosts(hosts, config, out_dir, mode):
+    """``config`` through paper.launch.yaml's processes, each on its host; the bag's trace.
+
+    Also checks what makes it hosts apart: every process in its host's namespace, none in ours, and
+    no Fast DDS shared-memory segment mapped by any process while the loop runs.
+    """
+    run = prepare_graph(config, out_dir, mode)
     env = graph_environment(DOMAIN)
     for variable in FASTDDS_PROFILES_VARIABLES:
         env.pop(variable, None)
@@ -141,9 +145,29 @@ def test_lockstep_across_two_hosts_over_udp_equals_the_batch_engine(hosts, tmp_p
     assert len(recorder_host) == len(controller_host) == 1 and recorder_host != controller_host
     assert ours not in recorder_host | controller_host
     assert all(not files for files in shm_mapped.values()), shm_mapped
+    return trace_from_bag(run.bag_dir, lockstep=mode == 'lockstep')
 
-    trace = trace_from_bag(run.bag_dir)
+
+@pytest.mark.slow
+def test_lockstep_across_two_hosts_over_udp_equals_the_batch_engine(hosts, tmp_path):
+    config = dataclasses.replace(paper_case('regular', 4), lambda_end=2.0)
+    trace = run_across_hosts(hosts, config, str(tmp_path), 'lockstep')
     batch = run_batch(config)
     assert trace.finished and len(trace) == len(batch) > 1000
     for name in FIELDS:
         np.testing.assert_allclose(trace[name], batch[name], rtol=0, atol=1e-9, err_msg=name)
+
+
+@pytest.mark.slow
+def test_realtime_across_two_hosts_keeps_the_bounds_of_one_host(hosts, tmp_path):
+    """The bounds test_realtime_graph.py checks on one host: the run finishes, the path speed stays in
+    [0, lambda_dot_d] and moves the path, the saturated joint speeds within their limit, f_SM in [0, 1]."""
+    config = dataclasses.replace(paper_case('regular', 4), lambda_end=2.0)
+    trace = run_across_hosts(hosts, config, str(tmp_path), 'realtime')
+    assert trace.finished and len(trace) > 500
+    # Over the measured rows (NaN: not in the bag), as on one host.
+    lambda_dot, q_dot_ds, f_sm = (trace[f][~np.isnan(trace[f])] for f in ('lambda_dot', 'q_dot_ds', 'f_sm'))
+    assert np.all(lambda_dot >= 0.0) and np.all(lambda_dot <= config.lambda_dot + 1e-12)
+    assert np.max(lambda_dot) > 0.0
+    assert np.all(np.abs(q_dot_ds) <= config.q_dot_max + 1e-12)
+    assert f_sm.size and np.all((f_sm >= 0.0) & (f_sm <= 1.0))
