@@ -31,7 +31,8 @@ class Harness:
         rclpy.init(context=self.context, domain_id=DOMAIN_ID)
         overrides = [Parameter('mode', value=mode), Parameter('a_f', value=400.0),  # a_f*Ts = 0.4: f_SM moves fast
                      Parameter('sample_time', value=0.001), Parameter('lambda_dot_d', value=MAX_LAMBDA_DOT_D),
-                     Parameter('stale_timeout', value=30.0), Parameter('joint_names', value=NAMES)]
+                     Parameter('stale_timeout', value=30.0), Parameter('joint_names', value=NAMES),
+                     Parameter('realtime_trigger', value='timer')]  # real time: one path_speed per tick
         self.node = SupervisorNode(context=self.context, parameter_overrides=overrides)
         self.listener = rclpy.create_node('fuzz_listener', context=self.context)
         self.received = []
@@ -132,7 +133,7 @@ def test_published_path_speed_is_always_finite_and_within_bounds(harness, sequen
             msg = ros_io.joint_state(next_stamp(h, move), names, velocity=speeds)
             node.on_input(stream_io.from_message(msg), index)
         if node.mode == 'realtime':
-            node.on_tick()
+            node.runtime.on_tick()
             h.ticks += 1
         assert 0.0 <= node.core.lambda_dot <= node.core.lambda_dot_d
         assert math.isfinite(node.core.f_sm)

@@ -1,4 +1,4 @@
-"""Print the topic and parameter tables of the nodes from their own declarations (one source of truth).
+"""Print the topic and parameter tables of the nodes from their specs (``<package>.parameters``: one source of truth).
 
 Usage: tools/run python tools/param_tables.py [NODE ...]
 
@@ -7,42 +7,18 @@ and the controller's in docs/nodes.md. test/test_configs.py checks that each fil
 ``--write`` puts the current ones in place (the tables of a file, in ``HOMES`` order).
 """
 
-from kinematic_controller import node as controller_node
-from puma_sim import node as sim_node
-from sm_speed_supervisor import node as supervisor_node
+from kinematic_controller import parameters as controller_node
+from puma_sim import parameters as sim_node
+from sm_speed_supervisor import parameters as supervisor_node
 
 NODES = {'puma_sim': sim_node, 'kinematic_controller': controller_node, 'sm_speed_supervisor': supervisor_node}
 #: Where each node's tables are, relative to the workspace root.
 HOMES = {'puma_sim': 'docs/nodes.md', 'kinematic_controller': 'docs/nodes.md', 'sm_speed_supervisor': 'README.md'}
 
 
-def value_text(value):
-    if isinstance(value, list):
-        return '[' + ', '.join(value_text(v) for v in value) + ']'
-    if isinstance(value, float):
-        return f'{value:g}'
-    return str(value)
-
-
 def parameter_table(module):
-    live = set(getattr(module, 'LIVE', ()))
-    lines = ['| parameter | default | description |', '|---|---|---|']
-    for p in module.PARAMETERS:
-        notes = []
-        if 'float_range' in p.kwargs:
-            lo, hi = p.kwargs['float_range']
-            notes.append(f'range [{lo:g}, {hi:g}]')
-        if 'int_range' in p.kwargs:
-            lo, hi = p.kwargs['int_range']
-            notes.append(f'range [{lo}, {hi}]')
-        if p.kwargs.get('read_only'):
-            notes.append('read-only')
-        elif p.name in live:
-            notes.append('live')
-        tail = f' ({", ".join(notes)})' if notes else ''
-        description = p.description.replace('|', '\\|')
-        lines.append(f'| `{p.name}` | `{value_text(p.default)}` | {description}{tail} |')
-    return '\n'.join(lines)
+    """The parameter table of a node's ``SPEC`` (``params_check.ParamSpec.table``)."""
+    return module.SPEC.table()
 
 
 def topic_table(module):

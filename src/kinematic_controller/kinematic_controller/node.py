@@ -21,7 +21,6 @@ path). Lock-step: a wait longer than ``lockstep_stale_timeout`` (steady clock) i
 nothing moves meanwhile (the simulator advances only on a command).
 """
 
-import math
 import sys
 
 import numpy as np
@@ -33,80 +32,16 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from puma_description import kinematics
-from sm_ros_common import checks, markers, node_tools
+from sm_ros_common import checks, markers
 from sm_speed_supervisor.start_gate import parse_barrier
 from sm_speed_supervisor import ros_io, stream_io, validation
 
-from .control import SATURATION_MODES, AccelerationLimitedSaturation, KinematicController, Saturation
+from .control import AccelerationLimitedSaturation, KinematicController, Saturation
 from .lockstep import LockstepSchedule
+from .parameters import SPEC, TOPICS
 from .path_speed_input import DEFAULT_STOP_SAMPLES, AnswerTracker, PathSpeedRamp
-from .path import ORIENTATIONS, HelixPath
+from .path import HelixPath
 
-PARAMETERS = [
-    ros_io.Param('mode', 'lockstep', "'lockstep' (one sample per joint_states message) or 'realtime' "
-                 '(the newest joint_states with the latest path speed; see realtime_trigger)', read_only=True),
-    ros_io.Param('sample_time', 0.001, 'Ts: controller period and lambda integration step, s',
-                 float_range=(1e-6, 1.0), read_only=True),
-    ros_io.Param('path_start', [0.58, -0.15, 0.14, 0.0, math.pi, 0.0],
-                 'p_ref(0) = [x y z alpha beta gamma] of the helix (eq. 25), m and rad', read_only=True),
-    ros_io.Param('path_orientation', 'constant', f'orientation profile: one of {ORIENTATIONS} (eq. 26)',
-                 read_only=True),
-    ros_io.Param('lambda_end', 2.0 * math.pi, 'lambda at the end of the path', float_range=(1e-6, 1e6),
-                 read_only=True),
-    ros_io.Param('gain', 10.0, 'Kp of the position loop C_p, 1/s', float_range=(0.0, 1e4), read_only=True),
-    ros_io.Param('eps', 1e-5, "eq. (24)'s determinant bound", float_range=(1e-15, 1.0), read_only=True),
-    ros_io.Param('saturation', 'directional', f'saturation stage: one of {SATURATION_MODES}', read_only=True),
-    ros_io.Param('joint_speed_max', [0.5] * 6, 'per-joint maximum speed, rad/s (> 0)', read_only=True),
-    ros_io.Param('joint_speed_min', [0.0], 'per-joint minimum speed, rad/s (< 0); [0.0] means -joint_speed_max',
-                 read_only=True),
-    ros_io.Param('joint_acceleration_max', [0.0], 'per-joint acceleration limit, rad/s^2 (> 0), one value for '
-                 'every joint or one per joint; [0.0]: speed limits only (docs/acceleration_limits.md)',
-                 read_only=True),
-    ros_io.Param('path_speed_source', 'topic', "'topic': lambda_dot from path_speed (the supervisor); "
-                 "'constant': constant_path_speed (cases 1-3)", read_only=True),
-    ros_io.Param('constant_path_speed', 2.0 * math.pi / 5.0, 'lambda_dot when path_speed_source is constant, 1/s',
-                 float_range=(0.0, 1e3), read_only=True),
-    ros_io.Param('joint_names', list(kinematics.JOINT_NAMES), 'names joint_states must carry (in order); '
-                 'also the names of the joint speed outputs', read_only=True),
-    ros_io.Param('position_limit', 1e3, 'joint_states with a |position| above this (rad) are rejected as absurd',
-                 float_range=(1e-6, 1e300)),
-    ros_io.Param('path_speed_limit', 1e3, 'path_speed outside [0, this] (1/s) is rejected (lambda held)',
-                 float_range=(1e-6, 1e300)),
-    ros_io.Param('stale_timeout', 0.01, 'realtime: joint_states older than this (s) -> zero joint speed command; '
-                 'path_speed older than this -> lambda_dot ramps to 0 (max_deceleration)', float_range=(1e-4, 60.0)),
-    ros_io.Param('path_speed_stamped', True, "realtime: lambda_dot from path_speed_stamped (JointState stamped with "
-                 "the pair it answers; late and missing answers counted in /diagnostics) instead of path_speed "
-                 '(Float64); lock-step always uses path_speed', read_only=True),
-    ros_io.Param('max_deceleration', 0.0, 'realtime: the lambda_dot in use falls at most this fast (stale or '
-                 f'falling path speed), 1/s^2; 0: to 0 in {DEFAULT_STOP_SAMPLES} samples from where it starts '
-                 'falling', float_range=(0.0, 1e12), read_only=True),
-    ros_io.Param('lockstep_stale_timeout', 1.0, 'lockstep: waiting longer than this (wall clock, s) for an input '
-                 'is reported stale in /diagnostics', float_range=(1e-3, 3600.0)),
-    ros_io.Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', float_range=(0.01, 60.0),
-                 read_only=True),
-    ros_io.Param('realtime_trigger', 'timer', "realtime: 'event' (answer each joint_states at once; the graph's "
-                 "choice) or 'timer' "
-                 '(own wall-clock timer at sample_time)', read_only=True),
-    ros_io.Param('serialized_io', True, 'joint_states and path_speed in, joint_speed_desired, joint_speed_saturated '
-                 'and controller_state out as CDR bytes (joint_state_cdr, raw subscriptions); false: rclpy message '
-                 'objects (the reference path, same bytes on the wire)', read_only=True),
-    ros_io.Param('marker_decimation', 20, 'publish reference_markers (the reference path and the point f(lambda) it '
-                 'is at, frame base_shoulder) every N-th sample; 0: never', int_range=(0, 1000000), read_only=True),
-    ros_io.Param('state_decimation', 1, 'realtime: publish controller_state every N-th sample only (lock-step: '
-                 'every one)', int_range=(1, 1000000), read_only=True),
-    ros_io.start_barrier_param(),
-]
-LIVE = ('position_limit', 'path_speed_limit', 'stale_timeout', 'lockstep_stale_timeout')
-TOPICS = [('sub', 'joint_states', 'sensor_msgs/msg/JointState (position)'),
-          ('sub', 'path_speed', 'std_msgs/msg/Float64 (lambda_dot, 1/s; lock-step, or path_speed_stamped false)'),
-          ('sub', 'path_speed_stamped', "sensor_msgs/msg/JointState (real time: name ['lambda'], velocity = "
-           '[lambda_dot], the stamp of the answered pair)'),
-          ('pub', 'joint_speed_desired', 'sensor_msgs/msg/JointState (velocity = q_dot_d)'),
-          ('pub', 'joint_speed_saturated', 'sensor_msgs/msg/JointState (velocity = q_dot_ds)'),
-          ('pub', 'controller_state', 'sensor_msgs/msg/JointState (position = named values, see STATE_NAMES)'),
-          ('pub', 'reference_markers', 'visualization_msgs/msg/MarkerArray (reference path and point, every '
-                                       'marker_decimation-th sample)'),
-          ('pub', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')]
 #: Real time, event: joint_states keeps only the newest message (reliable, like the publisher's end).
 NEWEST_ONLY_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                              history=HistoryPolicy.KEEP_LAST, depth=1)
@@ -114,33 +49,6 @@ NEWEST_ONLY_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=
 STATE_NAMES = (['lambda', 'lambda_dot', 'f_dir', 'abs_det']
                + [f'{c}_ref' for c in ('x', 'y', 'z', 'alpha', 'beta', 'gamma')]
                + [f'e_{c}' for c in ('x', 'y', 'z', 'alpha', 'beta', 'gamma')])
-
-
-def check_node_parameters(p):
-    """The controller's own parameter rules (the cores check the rest); raises ValueError saying what is allowed."""
-    for key, allowed in (('mode', ros_io.MODES), ('path_speed_source', ('topic', 'constant')),
-                         ('realtime_trigger', ros_io.TRIGGERS),
-                         ('saturation', SATURATION_MODES), ('path_orientation', ORIENTATIONS)):
-        if p[key] not in allowed:
-            raise ValueError(f'{key} must be one of {allowed}, got {p[key]!r}')
-    for name in ('sample_time', 'lambda_end', 'eps') + LIVE:
-        validation.check_positive(name, p[name])
-    for name in ('gain', 'constant_path_speed'):
-        validation.check_positive(name, p[name], strict=False)
-    validation.check_names('joint_names', p['joint_names'], kinematics.N_JOINTS)
-    if len(p['joint_speed_max']) != kinematics.N_JOINTS:
-        raise ValueError(f'joint_speed_max needs {kinematics.N_JOINTS} values (one per joint, > 0), '
-                         f'got {list(p["joint_speed_max"])}')
-    if list(p['joint_speed_min']) != [0.0] and len(p['joint_speed_min']) != kinematics.N_JOINTS:
-        raise ValueError(f'joint_speed_min needs {kinematics.N_JOINTS} values (one per joint, < 0) or [0.0], '
-                         f'got {list(p["joint_speed_min"])}')
-    accel = list(p['joint_acceleration_max'])
-    if accel != [0.0] and (len(accel) not in (1, kinematics.N_JOINTS) or not all(
-            math.isfinite(a) and a > 0.0 for a in accel)):
-        raise ValueError(f'joint_acceleration_max needs 1 or {kinematics.N_JOINTS} values > 0 rad/s^2, or [0.0] '
-                         f'(no acceleration limit), got {accel}')
-    if accel != [0.0] and p['saturation'] == 'none':
-        raise ValueError("joint_acceleration_max needs a saturation stage: saturation 'direct' or 'directional'")
 
 
 #: Points of the reference path's line marker.
@@ -170,8 +78,7 @@ def reference_markers(stamp_ns, path_marker, point):
 class KinematicControllerNode(Node):
     def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
         super().__init__('kinematic_controller', **kwargs)
-        p = ros_io.declare_all(self, PARAMETERS)
-        check_node_parameters(p)
+        p = ros_io.declare_parameters(self, SPEC)
         self.mode = p['mode']
         q_dot_max = np.array(p['joint_speed_max'], dtype=float)
         q_dot_min = None if list(p['joint_speed_min']) == [0.0] else p['joint_speed_min']
@@ -186,8 +93,8 @@ class KinematicControllerNode(Node):
         self.constant_speed = p['constant_path_speed']
         self.joint_names = list(p['joint_names'])
         self.params = p
-        self.live = {k: p[k] for k in LIVE}
-        self.add_on_set_parameters_callback(self.on_set_parameters)
+        self.live = {k: p[k] for k in SPEC.live}
+        ros_io.watch_parameters(self, SPEC, self.set_live)
 
         self.desired_pub = self.create_publisher(JointState, 'joint_speed_desired', ros_io.writer_qos(self.mode))
         self.saturated_pub = self.create_publisher(JointState, 'joint_speed_saturated', ros_io.writer_qos(self.mode))
@@ -282,8 +189,9 @@ class KinematicControllerNode(Node):
         self.state_fresh.timeout_ns = self.speed_fresh.timeout_ns = timeout
         self.progress.timeout_ns = ros_io.seconds_to_ns(self.live['lockstep_stale_timeout'])
 
-    def on_set_parameters(self, params):
-        return node_tools.set_positive_live(self, params, LIVE)
+    def set_live(self, values):
+        self.live = values
+        self.set_timeouts()
 
     def on_malformed(self, topic):
         """A subscription's handler for bytes the codec refuses: counted and logged like any rejection."""
@@ -477,7 +385,7 @@ class KinematicControllerNode(Node):
         return values
 
 
-HELP = ros_io.help_text('kinematic_controller', __doc__.strip().splitlines()[0], TOPICS, PARAMETERS)
+HELP = ros_io.help_text('kinematic_controller', __doc__.strip().splitlines()[0], TOPICS, SPEC)
 
 
 def main(args=None):

@@ -38,50 +38,9 @@ from sm_speed_supervisor import ros_io, stream_io, validation
 from sm_speed_supervisor.start_gate import parse_barrier
 
 from puma_description import kinematics
+from .parameters import SPEC, TOPICS
 from .plant import KinematicPlant
 from .realtime import RealtimeStats, TickSchedule  # noqa: F401 (also puma_sim.node.RealtimeStats)
-
-PARAMETERS = [
-    ros_io.Param('mode', 'lockstep', "'lockstep' (advance on each command, owns /clock) or 'realtime' "
-                 '(the time master: ticks on wall-clock deadlines k*Ts)', read_only=True),
-    ros_io.Param('sample_time', 0.001, 'Ts: integration step (and real-time tick period), s',
-                 float_range=(1e-6, 1.0), read_only=True),
-    ros_io.Param('joint_names', list(kinematics.JOINT_NAMES), 'names in joint_states, one per joint',
-                 read_only=True),
-    ros_io.Param('initial_joint_positions', [0.0], 'q(0), rad; [0.0] (one value) means: solve initial_pose '
-                 'by inverse kinematics instead', read_only=True),
-    ros_io.Param('initial_pose', [0.68, -0.25, 0.19, 0.2, math.pi - 0.2, 0.1],
-                 'p(0) = [x y z alpha beta gamma] (m, rad, roll-pitch-yaw) in the shoulder-height base frame',
-                 read_only=True),
-    ros_io.Param('ik_config', 'run', 'IK configuration letters: l/r arm, u/d elbow, n/f wrist', read_only=True),
-    ros_io.start_barrier_param(),
-    ros_io.Param('start_settle_time', 0.3, 'lockstep: wait this long (wall clock, s) after the barrier holds, '
-                 'for discovery to finish on the other side', float_range=(0.0, 10.0), read_only=True),
-    ros_io.Param('command_timeout', 0.01, 'realtime: a command older than this (s) is stale and the joints '
-                 'stop', float_range=(1e-4, 10.0)),
-    ros_io.Param('command_limit', 1e6, 'commands with a |joint speed| above this (rad/s) are rejected as absurd',
-                 float_range=(1e-6, 1e300)),
-    ros_io.Param('lockstep_stale_timeout', 1.0, 'lockstep: no command for this long (wall clock, s) is reported '
-                 'stale in /diagnostics', float_range=(1e-3, 3600.0)),
-    ros_io.Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', float_range=(0.01, 60.0),
-                 read_only=True),
-    ros_io.Param('marker_decimation', 20, 'publish robot_markers (the arm and the end-effector path, frame '
-                 'base_shoulder) every N-th sample; 0: never', int_range=(0, 1000000), read_only=True),
-    ros_io.Param('serialized_io', True, 'joint_states out and joint_speed_command in as CDR bytes (joint_state_cdr, '
-                 'raw subscription); false: rclpy message objects (the reference path, same bytes on the wire)',
-                 read_only=True),
-    ros_io.Param('pose_decimation', 1, 'realtime: publish ee_pose every N-th sample only (lock-step: every one)',
-                 int_range=(1, 1000000), read_only=True),
-]
-LIVE = ('command_timeout', 'command_limit', 'lockstep_stale_timeout')
-TOPICS = [('sub', 'joint_speed_command', 'sensor_msgs/msg/JointState (velocity)'),
-          ('pub', 'joint_states', 'sensor_msgs/msg/JointState (position, velocity)'),
-          ('pub', 'ee_pose', 'geometry_msgs/msg/PoseStamped'),
-          ('pub', 'robot_markers', 'visualization_msgs/msg/MarkerArray (arm and end-effector path, every '
-                                   'marker_decimation-th sample)'),
-          ('pub', '/clock', 'rosgraph_msgs/msg/Clock (lockstep only)'),
-          ('pub', '/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray')]
-
 
 def rotation_to_quaternion(rot):
     """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
@@ -131,28 +90,20 @@ def robot_markers(stamp_ns, link_points, ee_path):
 class PumaSimNode(Node):
     def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
         super().__init__('puma_sim', **kwargs)
-        p = ros_io.declare_all(self, PARAMETERS)
-        if p['mode'] not in ros_io.MODES:
-            raise ValueError(f"mode must be one of {ros_io.MODES}, got {p['mode']!r}")
+        p = ros_io.declare_parameters(self, SPEC)
         self.mode = p['mode']
-        validation.check_positive('sample_time', p['sample_time'])
-        for name in LIVE:
-            validation.check_positive(name, p[name])
-        validation.check_names('joint_names', p['joint_names'], kinematics.N_JOINTS)
         self.joint_names = list(p['joint_names'])
         q0 = np.array(p['initial_joint_positions'], dtype=float)
         if q0.size == 1:
             q0 = kinematics.ikine(np.array(p['initial_pose'], dtype=float), p['ik_config'])
-        elif q0.size != kinematics.N_JOINTS:
-            raise ValueError(f'initial_joint_positions needs {kinematics.N_JOINTS} values, got {q0.tolist()}')
         self.plant = KinematicPlant(q0, p['sample_time'])
         self.sample_ns = ros_io.seconds_to_ns(p['sample_time'])
         self.barrier = parse_barrier(p['start_barrier'])
         self.settle_time = p['start_settle_time']
-        self.live = {k: p[k] for k in LIVE}
+        self.live = {k: p[k] for k in SPEC.live}
         self.command_fresh = validation.Freshness(0)
         self.set_timeouts()
-        self.add_on_set_parameters_callback(self.on_set_parameters)
+        ros_io.watch_parameters(self, SPEC, self.set_live)
         self.monitor = validation.InputMonitor(self.get_logger().warning)
         self.last_command_stamp = None
         self.stale = False
@@ -220,8 +171,9 @@ class PumaSimNode(Node):
         key = 'command_timeout' if self.mode == 'realtime' else 'lockstep_stale_timeout'
         self.command_fresh.timeout_ns = ros_io.seconds_to_ns(self.live[key])
 
-    def on_set_parameters(self, params):
-        return node_tools.set_positive_live(self, params, LIVE)
+    def set_live(self, values):
+        self.live = values
+        self.set_timeouts()
 
     def set_stale(self, stale):
         if stale == self.stale:
@@ -379,7 +331,7 @@ class PumaSimNode(Node):
         self.diag_pub.publish(ros_io.diagnostics(self, 'puma_sim', level, message, values + self.monitor.key_values()))
 
 
-HELP = ros_io.help_text('puma_sim', __doc__.strip().splitlines()[0], TOPICS, PARAMETERS)
+HELP = ros_io.help_text('puma_sim', __doc__.strip().splitlines()[0], TOPICS, SPEC)
 
 
 def main(args=None):

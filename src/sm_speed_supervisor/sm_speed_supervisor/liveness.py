@@ -24,6 +24,10 @@ PERIOD_TOLERANCE = 0.25
 PERIOD_WINDOW = 50
 
 
+def seconds_to_ns(seconds):
+    return int(round(seconds * 1e9))
+
+
 class InputWatch:
     def __init__(self, timeout_ns):
         self.freshness = Freshness(timeout_ns)

@@ -1,4 +1,7 @@
-"""Command-line parameter checks for the nodes: ROS arguments, params files and ``-p`` rules (no rclpy).
+"""The nodes' parameter specs, and the command-line checks: ROS arguments, params files, ``-p`` rules (no rclpy).
+
+:class:`Param` is the one source of each parameter: ``ros_io`` declares it from there (descriptor,
+start-up and live-update checks), and ``--help`` and the README/docs tables are generated from it.
 
 rcl applies a params file entry to a node when its key matches the node's fully qualified name
 and ignores the rest; rclpy then ignores every value the node does not declare. A typo'd key or
@@ -9,10 +12,14 @@ with one ``error: ...`` line before rcl prints a traceback, and compare what app
 with what it declares.
 """
 
+import dataclasses
 import difflib
 import re
+from typing import Callable, Optional
 
 import yaml
+
+from .start_gate import parse_barrier
 
 PARAMS_KEY = 'ros__parameters'
 ROS_ARGS_FLAG, ROS_ARGS_END = '--ros-args', '--'
@@ -62,6 +69,158 @@ def split_ros_args(argv):
             i += 1
         i += 1
     return result
+
+
+# ---------------------------------------------------------------------------------------------
+# parameter specs
+# ---------------------------------------------------------------------------------------------
+
+#: rclpy's parameter type names (``rclpy.Parameter.Type``) by the Python type of a default.
+_TYPES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
+
+
+def type_of(value):
+    """The ROS parameter type of ``value``: 'double', 'string_array', ... (bool before int: bool is an int)."""
+    if isinstance(value, (list, tuple)):
+        if not value:
+            raise ValueError('an empty list has no ROS parameter type: give one element')
+        return _TYPES[type(value[0])] + '_array'
+    return _TYPES[type(value)]
+
+
+def value_text(value):
+    """A value as --help and the docs tables show it: lists with their strings quoted (``['']``)."""
+    if isinstance(value, (list, tuple)):
+        return '[' + ', '.join(repr(v) if isinstance(v, str) else value_text(v) for v in value) + ']'
+    if isinstance(value, float):
+        return f'{value:g}'
+    return str(value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Param:
+    """One node parameter: type (that of ``default``), default, description, range or choices, read-only, validator.
+
+    :param range: ``(from, to)`` inclusive, of a 'double' or 'integer' parameter (rclpy enforces it too)
+    :param choices: the allowed values of a 'string' parameter
+    :param read_only: set at start-up only; every other parameter may change while the node runs (live)
+    :param validator: ``validator(value)`` raises ValueError saying what is allowed (rules beyond range and choices)
+    """
+    name: str
+    default: object
+    description: str
+    range: Optional[tuple] = None
+    choices: Optional[tuple] = None
+    read_only: bool = False
+    validator: Optional[Callable] = None
+
+    def __post_init__(self):
+        if self.range is not None and self.type not in ('double', 'integer'):
+            raise TypeError(f'{self.name}: a range needs a double or integer parameter, not {self.type}')
+        if self.choices is not None and self.default not in self.choices:
+            raise ValueError(f'{self.name}: default {self.default!r} is not one of {self.choices}')
+
+    @property
+    def type(self):
+        return type_of(self.default)
+
+    def with_default(self, default):
+        """The same parameter with another default (a node whose usual value differs)."""
+        return dataclasses.replace(self, default=default)
+
+    def check(self, value):
+        """ValueError (saying what is allowed) unless ``value`` is in range, one of the choices and valid."""
+        if self.choices is not None and value not in self.choices:
+            raise ValueError(f'{self.name} must be one of {self.choices}, got {value!r}')
+        if self.range is not None:
+            low, high = self.range
+            if not low <= value <= high:  # NaN is in no range
+                raise ValueError(f'{self.name} must be in [{low:g}, {high:g}], got {value!r}')
+        if self.validator is not None:
+            self.validator(value)
+
+    def notes(self):
+        """'range [a, b]', 'one of ...' and 'read-only' or 'live', as --help and the tables say them."""
+        notes = []
+        if self.range is not None:
+            text = '{:g}' if self.type == 'double' else '{}'
+            notes.append('range [' + ', '.join(text.format(v) for v in self.range) + ']')
+        if self.choices is not None:
+            notes.append('one of ' + ', '.join(f"'{c}'" for c in self.choices))
+        notes.append('read-only' if self.read_only else 'live')
+        return notes
+
+
+class ParamSpec:
+    """A node's parameters, in declaration order, and an optional rule across them.
+
+    :param check: ``check(values)`` with ``values`` = ``{name: value}`` of every parameter; raises
+        ValueError saying what is allowed (e.g. ``a_f * sample_time < 1``)
+    """
+
+    def __init__(self, params, check=None):
+        self.params = tuple(params)
+        self.by_name = {p.name: p for p in self.params}
+        if len(self.by_name) != len(self.params):
+            raise ValueError('a parameter is listed twice')
+        self.cross_check = check
+
+    @property
+    def names(self):
+        return tuple(self.by_name)
+
+    @property
+    def live(self):
+        """The parameters that may change while the node runs."""
+        return tuple(p.name for p in self.params if not p.read_only)
+
+    def defaults(self):
+        return {p.name: p.default for p in self.params}
+
+    def check(self, values):
+        """Every parameter's own rules, then the rule across them; ValueError names the first broken one."""
+        for p in self.params:
+            p.check(values[p.name])
+        if self.cross_check is not None:
+            self.cross_check(values)
+
+    def help_lines(self):
+        """``--help``'s parameter lines."""
+        return [f'  {p.name} = {p.default!r} ({", ".join(p.notes())})\n      {p.description}'
+                for p in self.params]
+
+    def table(self):
+        """The README/docs parameter table (Markdown)."""
+        lines = ['| parameter | default | description |', '|---|---|---|']
+        for p in self.params:
+            description = p.description.replace('|', '\\|')
+            lines.append(f'| `{p.name}` | `{value_text(p.default)}` | {description} ({", ".join(p.notes())}) |')
+        return '\n'.join(lines)
+
+
+#: The two protocols of every node (docs/protocol.md).
+MODES = ('lockstep', 'realtime')
+#: Real time: answer each input at once ('event') or on an own wall-clock timer ('timer').
+TRIGGERS = ('event', 'timer')
+
+# The parameters several nodes declare: one spec each, imported by the nodes.
+MODE = Param('mode', 'lockstep', "'lockstep': one sample per message of the loop, the simulator owns /clock (the same "
+             "numbers every run); 'realtime': the wall clock (docs/protocol.md)", choices=MODES, read_only=True)
+SAMPLE_TIME = Param('sample_time', 0.001, 'Ts: the sample time of the loop, s', range=(1e-6, 1.0), read_only=True)
+LOCKSTEP_STALE_TIMEOUT = Param('lockstep_stale_timeout', 1.0, 'lockstep: no input for this long (wall clock, s) is '
+                               'reported stale in /diagnostics (the loop is paused, nothing moves)',
+                               range=(1e-3, 3600.0))
+DIAGNOSTICS_PERIOD = Param('diagnostics_period', 1.0, 'period of /diagnostics (wall clock), s', range=(0.01, 60.0),
+                           read_only=True)
+REALTIME_TRIGGER = Param('realtime_trigger', 'event', "realtime: 'event' (answer each input at once) or 'timer' "
+                         '(own wall-clock timer at sample_time)', choices=TRIGGERS, read_only=True)
+SERIALIZED_IO = Param('serialized_io', True, "the loop's streams in and out as CDR bytes (joint_state_cdr, raw "
+                      'subscriptions); false: rclpy message objects (the reference path, same bytes on the wire)',
+                      read_only=True)
+START_BARRIER = Param('start_barrier', [''], "lockstep: 'topic:N' entries: the first message on this node's output "
+                      'topic waits until its writer has matched N subscribers (the simulator holds sample 0 until the '
+                      "other entries' topics have N subscribers in the graph; the other nodes ignore them)",
+                      read_only=True, validator=parse_barrier)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -15,15 +15,17 @@ import threading
 import rclpy
 import rclpy.logging
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
-from . import params_check
 from sm_runtime.dds_profile import use_fastdds_profile
+
+from . import params_check
+from .liveness import seconds_to_ns  # noqa: F401 (ros_io.seconds_to_ns for the nodes)
 
 #: Every per-sample stream: reliable (lock-step loses nothing), volatile, a generous queue.
 STREAM_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
@@ -38,9 +40,7 @@ NEWEST_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=Durab
 DIAGNOSTICS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
                              history=HistoryPolicy.KEEP_LAST, depth=10)
 
-MODES = ('lockstep', 'realtime')
-#: Real time: answer each input at once ('event') or on an own wall-clock timer ('timer').
-TRIGGERS = ('event', 'timer')
+MODES, TRIGGERS = params_check.MODES, params_check.TRIGGERS
 
 
 def stamp_to_ns(stamp):
@@ -53,10 +53,6 @@ def set_stamp(stamp, ns):
     stamp.sec, stamp.nanosec = divmod(int(ns), 1_000_000_000)
 
 
-def seconds_to_ns(seconds):
-    return int(round(seconds * 1e9))
-
-
 def joint_state(stamp_ns, names, position=(), velocity=()):
     """A JointState with the given stamp, names and (float) vectors."""
     msg = JointState()
@@ -67,27 +63,55 @@ def joint_state(stamp_ns, names, position=(), velocity=()):
     return msg
 
 
-def descriptor(description, *, read_only=False, float_range=None, int_range=None):
-    """A ParameterDescriptor; ranges are ``(from, to)`` inclusive."""
-    desc = ParameterDescriptor(description=description, read_only=read_only)
-    if float_range is not None:
-        desc.floating_point_range = [FloatingPointRange(from_value=float(float_range[0]),
-                                                        to_value=float(float_range[1]), step=0.0)]
-    if int_range is not None:
-        desc.integer_range = [IntegerRange(from_value=int(int_range[0]), to_value=int(int_range[1]), step=1)]
+def descriptor(param):
+    """The ParameterDescriptor of a :class:`params_check.Param`: type, description, range, choices, read-only.
+
+    The choices go in ``additional_constraints`` as ``one of ('a', 'b')``; rclpy enforces type, range and
+    read-only, :func:`declare_parameters` and :func:`watch_parameters` the rest.
+    """
+    desc = ParameterDescriptor(name=param.name, type=getattr(ParameterType, 'PARAMETER_' + param.type.upper()),
+                               description=param.description, read_only=param.read_only)
+    if param.choices is not None:
+        desc.additional_constraints = f'one of {tuple(param.choices)!r}'
+    if param.range is not None and param.type == 'double':
+        desc.floating_point_range = [FloatingPointRange(from_value=float(param.range[0]),
+                                                        to_value=float(param.range[1]), step=0.0)]
+    elif param.range is not None:
+        desc.integer_range = [IntegerRange(from_value=int(param.range[0]), to_value=int(param.range[1]), step=1)]
     return desc
 
 
-def declare(node, name, default, description, **kwargs):
-    """Declare a parameter with a descriptor and return its value."""
-    return node.declare_parameter(name, default, descriptor(description, **kwargs)).value
+def declare_parameters(node, spec):
+    """Declare every parameter of ``spec`` (a :class:`params_check.ParamSpec`) and check them; ``{name: value}``.
+
+    ValueError (run_node: one ``error:`` line, exit 2) names the first value the spec refuses.
+    """
+    values = {p.name: node.declare_parameter(p.name, p.default, descriptor(p)).value for p in spec.params}
+    spec.check(values)
+    return values
 
 
-def reject(reason):
-    return SetParametersResult(successful=False, reason=reason)
+def watch_parameters(node, spec, apply):
+    """Live changes: checked against ``spec`` on set (a refusal says why), then ``apply({name: value})`` after set.
 
+    ``apply`` receives the live parameters' values once a change is accepted (validate on set, commit after
+    set, as ros2/demos' set_parameters_callback).
+    """
+    def on_set(params):
+        values = {name: node.get_parameter(name).value for name in spec.names}
+        values.update((p.name, p.value) for p in params if p.name in values)
+        try:
+            spec.check(values)
+        except ValueError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
 
-ACCEPT = SetParametersResult(successful=True)
+    def after_set(params):
+        if any(p.name in spec.live for p in params):
+            apply({name: node.get_parameter(name).value for name in spec.live})
+
+    node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(after_set)
 
 
 def spin(node, timeout_sec=0.05):
@@ -249,8 +273,8 @@ def _error(exc):
 
 
 def diagnostics(node, what, level, message, key_values):
-    """A DiagnosticArray with one status named ``<node's full name>: <what>``."""
-    status = DiagnosticStatus(level=level, name=f'{node.get_fully_qualified_name()}: {what}', message=message,
+    """A DiagnosticArray with one status named ``<node's full name>: <what>``; ``level`` 0 OK, 1 WARN, 2 ERROR."""
+    status = DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level, name=f'{node.get_fully_qualified_name()}: {what}', message=message,
                               hardware_id='')
     status.values = [KeyValue(key=str(k), value=str(v)) for k, v in key_values]
     msg = DiagnosticArray(status=[status])
@@ -258,58 +282,30 @@ def diagnostics(node, what, level, message, key_values):
     return msg
 
 
-def changed_values(current, params):
-    """``current`` ({name: value}) updated with the names it has among ``params`` (a live change)."""
-    values = dict(current)
-    for param in params:
-        if param.name in values:
-            values[param.name] = param.value
-    return values
-
-
-class Param:
-    """One declared parameter: the single source for declaration, validation ranges and --help."""
-
-    def __init__(self, name, default, description, **kwargs):
-        self.name, self.default, self.description, self.kwargs = name, default, description, kwargs
-
-    def declare(self, node):
-        return declare(node, self.name, self.default, self.description, **self.kwargs)
-
-
-def declare_all(node, params):
-    """Declare every :class:`Param`; returns ``{name: value}``."""
-    return {p.name: p.declare(node) for p in params}
-
-
-def help_text(executable, summary, topics, params):
-    """``--help`` text: usage, topics (name, type, direction) and parameters with defaults."""
+def help_text(executable, summary, topics, spec):
+    """``--help`` text: usage, topics (name, type, direction) and the parameters of ``spec``."""
     lines = [f'usage: {executable} [--help] [--ros-args -p NAME:=VALUE ... --params-file FILE -r FROM:=TO]',
              '', summary, '', 'topics:']
     lines += [f'  {direction:<4} {name:<24} {type_name}' for direction, name, type_name in topics]
-    lines += ['', 'parameters:']
-    for p in params:
-        extra = []
-        if 'float_range' in p.kwargs:
-            extra.append(f'range {list(p.kwargs["float_range"])}')
-        if p.kwargs.get('read_only'):
-            extra.append('read-only')
-        tail = f' ({", ".join(extra)})' if extra else ''
-        lines.append(f'  {p.name} = {p.default!r}{tail}\n      {p.description}')
-    return '\n'.join(lines)
+    return '\n'.join(lines + ['', 'parameters:'] + spec.help_lines())
+
+
+class SteadyTimers:
+    """Timers on a steady clock for a node's pure runtime classes: ``create(period s, callback)``, ``destroy``."""
+
+    def __init__(self, node, clock):
+        self.node, self.clock = node, clock
+
+    def create(self, period, callback):
+        return self.node.create_timer(period, callback, clock=self.clock)
+
+    def destroy(self, timer):
+        self.node.destroy_timer(timer)
 
 
 def writer_qos(mode):
     """The QoS of a loop output's writer in ``mode``."""
     return LOCKSTEP_WRITER_QOS if mode == 'lockstep' else STREAM_QOS
-
-
-def start_barrier_param():
-    """The ``start_barrier`` parameter every lock-step node declares (one spec)."""
-    return Param('start_barrier', [''], "lockstep: 'topic:N' entries: the first message on this node's output "
-                 'topic waits until its writer has matched N subscribers (the simulator holds sample 0 until the '
-                 "other entries' topics have N subscribers in the graph; the other nodes ignore them)",
-                 read_only=True)
 
 
 def start_hold(node, outputs, settle_time=None, period=0.02, barrier=()):
