@@ -40,7 +40,7 @@ from sm_speed_supervisor.start_gate import parse_barrier
 from puma_description import kinematics
 from .parameters import SPEC, TOPICS
 from .plant import KinematicPlant
-from .realtime import RealtimeStats, TickSchedule  # noqa: F401 (also puma_sim.node.RealtimeStats)
+from .realtime import RealtimeStats, TickSchedule, set_timer_slack_ns  # noqa: F401 (also puma_sim.node.RealtimeStats)
 
 def rotation_to_quaternion(rot):
     """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
@@ -61,15 +61,6 @@ def rotation_to_quaternion(rot):
 #: Real-time loop: stop spinning this long before a deadline and sleep to it (spin_once(timeout) returns
 #: ~70-90 us late), then one spin_once(0) takes a command that arrived meanwhile.
 SPIN_MARGIN_NS = 150_000
-
-
-def set_timer_slack_ns(ns):
-    """prctl(PR_SET_TIMERSLACK): how late the kernel may wake this thread from a sleep (Linux only)."""
-    try:
-        import ctypes
-        ctypes.CDLL(None, use_errno=True).prctl(29, ctypes.c_ulong(ns), 0, 0, 0)
-    except (OSError, AttributeError):
-        pass
 
 
 #: End-effector positions kept for the path marker (at 20-sample decimation and 1 ms: the last 10 s, longer than

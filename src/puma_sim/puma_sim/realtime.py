@@ -4,9 +4,22 @@ Ticks fall on absolute steady-clock deadlines k*Ts from the start; a tick that c
 periods integrates those periods too (skipped samples) and the next deadline stays on the grid.
 """
 
+import ctypes
 import time
 
 import numpy as np
+
+#: prctl's option number for the timer slack (linux/prctl.h).
+PR_SET_TIMERSLACK = 29
+
+
+def set_timer_slack_ns(ns):
+    """prctl(PR_SET_TIMERSLACK): how late the kernel may wake this thread from a sleep (Linux only; elsewhere
+    nothing). ctypes, because the standard library has no prctl."""
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_TIMERSLACK, ctypes.c_ulong(ns), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass
 
 
 class TickSchedule:

@@ -44,3 +44,14 @@ def test_stats_count_misses_and_skips_from_the_first_command_and_drop_the_tail()
     s = stats.summary()
     assert s['ticks'] == 5 and s['deadline_misses'] == 1 and s['skipped_samples'] == 1
     assert s['period_max_s'] == pytest.approx(1e-3)
+
+
+def test_timer_slack_is_set_for_this_thread_on_linux():
+    import sys
+    from puma_sim.realtime import set_timer_slack_ns
+    if not sys.platform.startswith('linux'):
+        set_timer_slack_ns(1)  # elsewhere: nothing, and no error
+        return
+    set_timer_slack_ns(1)
+    with open('/proc/self/timerslack_ns') as f:  # the main thread's, which pytest runs this on
+        assert f.read().strip() == '1'
