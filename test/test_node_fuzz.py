@@ -148,9 +148,9 @@ def test_the_fuzz_reached_full_speed_and_rejected_every_kind(harness):
         harness.spin_until(lambda: len(harness.received) > 100)
     assert node.pairs > 100 and len(harness.received) > 100
     assert max(harness.received) > 0.3  # some answers near a lambda_dot_d
-    reasons = {r for (_, r), c in node.monitor.counts.items() if c}
+    reasons = {r for (_, r), c in node.runtime.monitor.counts.items() if c}
     assert {'empty', 'length', 'names', 'non_finite', 'magnitude', 'stamp_repeated', 'stamp_backwards'} <= reasons
     if node.mode == 'lockstep':  # real time decodes within a budget per window: the fuzz's bursts may exceed it
         assert 'malformed' in reasons
     # Lock-step the stream goes on from each jump (followed), real time it returns to the earlier rhythm (discarded).
-    assert node.pairer.jumps_followed if node.mode == 'lockstep' else 'stamp_jump' in reasons
+    assert node.runtime.pairer.jumps_followed if node.mode == 'lockstep' else 'stamp_jump' in reasons
