@@ -19,13 +19,11 @@ rejections are counted per reason in /diagnostics. Lock-step: no command for
 ``lockstep_stale_timeout`` (steady clock) is reported stale; the plant does not move meanwhile.
 """
 
-import json
 import math
 import sys
-import time
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -34,13 +32,13 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from sm_ros_common import markers, node_tools
-from sm_speed_supervisor import ros_io, stream_io, validation
+from sm_speed_supervisor import ros_io, stream_io
 from sm_speed_supervisor.start_gate import parse_barrier
 
-from puma_description import kinematics
 from .parameters import SPEC, TOPICS
-from .plant import KinematicPlant
-from .realtime import RealtimeStats, TickSchedule, set_timer_slack_ns  # noqa: F401 (also puma_sim.node.RealtimeStats)
+from .realtime import RealtimeStats  # noqa: F401 (also puma_sim.node.RealtimeStats)
+from .runtime import runtime_class
+
 
 def rotation_to_quaternion(rot):
     """Unit quaternion (x, y, z, w) of a rotation matrix (Shepperd's method)."""
@@ -58,17 +56,6 @@ def rotation_to_quaternion(rot):
     return tuple(q)
 
 
-#: Real-time loop: stop spinning this long before a deadline and sleep to it (spin_once(timeout) returns
-#: ~70-90 us late), then one spin_once(0) takes a command that arrived meanwhile.
-SPIN_MARGIN_NS = 150_000
-
-
-#: End-effector positions kept for the path marker (at 20-sample decimation and 1 ms: the last 10 s, longer than
-#: a paper run). The marker is built and sent on the simulator's loop: 2,000 points cost ~4 ms every 20th sample.
-MARKER_PATH_POINTS = 500
-MARKER_FRAME = markers.MARKER_FRAME
-
-
 def robot_markers(stamp_ns, link_points, ee_path):
     """MarkerArray of the arm: links (LINE_STRIP), joints (SPHERE_LIST), the end-effector path (LINE_STRIP)."""
     return MarkerArray(markers=[
@@ -79,129 +66,62 @@ def robot_markers(stamp_ns, link_points, ee_path):
 
 
 class PumaSimNode(Node):
+    """Declares the parameters, creates the publishers, subscription and timers; ``self.runtime`` (the mode's
+    ``runtime`` class) decides what each event does and answers through the methods below."""
+
     def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
         super().__init__('puma_sim', **kwargs)
         p = ros_io.declare_parameters(self, SPEC)
-        self.mode = p['mode']
-        self.joint_names = list(p['joint_names'])
-        q0 = np.array(p['initial_joint_positions'], dtype=float)
-        if q0.size == 1:
-            q0 = kinematics.ikine(np.array(p['initial_pose'], dtype=float), p['ik_config'])
-        self.plant = KinematicPlant(q0, p['sample_time'])
-        self.sample_ns = ros_io.seconds_to_ns(p['sample_time'])
-        self.barrier = parse_barrier(p['start_barrier'])
-        self.settle_time = p['start_settle_time']
-        self.live = {k: p[k] for k in SPEC.live}
-        self.command_fresh = validation.Freshness(0)
-        self.set_timeouts()
-        ros_io.watch_parameters(self, SPEC, self.set_live)
-        self.monitor = validation.InputMonitor(self.get_logger().warning)
-        self.last_command_stamp = None
-        self.stale = False
-        self.stale_events = 0
-
-        self.state_pub = self.create_publisher(JointState, 'joint_states', ros_io.writer_qos(self.mode))
-        self.state_out = stream_io.JointStateOutput(self.joint_names, p['serialized_io'])
-        self.pose_pub = self.create_publisher(PoseStamped, 'ee_pose', ros_io.writer_qos(self.mode))
-        self.marker_decimation = p['marker_decimation']
-        self.marker_pub = self.create_publisher(MarkerArray, 'robot_markers', ros_io.writer_qos(self.mode))
-        self.ee_path = []  # end-effector positions at the marker samples, m
-        self.command_sub = stream_io.joint_state_subscription(
-            self, 'joint_speed_command', self.on_command, ros_io.STREAM_QOS, p['serialized_io'],
-            on_error=lambda exc: self.monitor.reject('joint_speed_command', validation.Rejection('malformed', str(exc))))
-        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', ros_io.DIAGNOSTICS_QOS)
-        self.started = False
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(p['diagnostics_period'], self.publish_diagnostics, clock=self.steady)
-        self.start_hold = None
-        if self.mode == 'lockstep':
+        barrier = parse_barrier(p['start_barrier'])
+        self.runtime = runtime_class(p['mode'])(p, self, self.get_logger(), lambda: self.steady.now().nanoseconds,
+                                                barrier=barrier)
+        runtime = self.runtime
+        ros_io.watch_parameters(self, SPEC, runtime.set_live)
+
+        qos = ros_io.writer_qos(p['mode'])
+        self.state_pub = self.create_publisher(JointState, 'joint_states', qos)
+        self.state_out = stream_io.JointStateOutput(runtime.joint_names, p['serialized_io'])
+        self.pose_pub = self.create_publisher(PoseStamped, 'ee_pose', qos)
+        self.marker_pub = self.create_publisher(MarkerArray, 'robot_markers', qos)
+        self.command_sub = stream_io.joint_state_subscription(
+            self, 'joint_speed_command', runtime.on_command, ros_io.STREAM_QOS, p['serialized_io'],
+            on_error=runtime.reject_malformed)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', ros_io.DIAGNOSTICS_QOS)
+        self.create_timer(p['diagnostics_period'], runtime.publish_diagnostics, clock=self.steady)
+        outputs = [self.state_pub, self.pose_pub, self.marker_pub]
+        self.clock_pub = self.start_hold = None
+        if runtime.owns_clock:
             self.clock_pub = self.create_publisher(ClockMsg, '/clock', ros_io.LOCKSTEP_WRITER_QOS)
+            outputs.append(self.clock_pub)
+        if runtime.start_hold:
             # Sample 0 waits until the controller (the node that publishes our command topic) subscribes to
             # joint_states and every listed subscriber is matched, then start_settle_time (the barrier, if
             # any, has settled already) (docs/startup.md).
             self.start_hold = ros_io.start_hold(self, [
                 (self.state_pub, [('controller', self.command_sub.topic_name)]), (self.clock_pub, []),
                 (self.pose_pub, []), (self.marker_pub, [])],
-                settle_time=0.0 if self.barrier else self.settle_time, barrier=self.barrier)
-            # The barrier's entries for our own outputs are the writers' (start_hold); the others are graph counts.
-            own = {pub.topic_name for pub in (self.state_pub, self.clock_pub, self.pose_pub, self.marker_pub)}
-            self.graph_barrier = [(t, n) for t, n in self.barrier if self.resolve_topic_name(t) not in own]
-            self.barrier_since = None
-            self.barrier_logged = False
-            self.barrier_timer = self.create_timer(0.02, self.check_barrier, clock=self.steady)
-            self.create_timer(min(0.1, p['lockstep_stale_timeout'] / 4.0), self.check_lockstep_stale,
-                              clock=self.steady)
-        else:
-            self.last_command = np.zeros(kinematics.N_JOINTS)
-            self.pose_decimation = p['pose_decimation']
-            self.rt = RealtimeStats()
-            self.last_state_stamp = None
-            self.spin_loop = self.realtime_loop  # node_tools.spin_own_schedule runs it instead of its own loop
-            self.started = True
-        if self.mode == 'lockstep':
-            start = (f'start_barrier={[f"{t}:{n}" for t, n in self.barrier] or "none"}, '
-                     f'start_settle_time={self.settle_time} s, lockstep_stale_timeout={p["lockstep_stale_timeout"]} s')
-        else:
-            start = f'command_timeout={p["command_timeout"]} s, pose_decimation={p["pose_decimation"]}'
-        topics_out = [self.state_pub.topic_name, self.pose_pub.topic_name, self.marker_pub.topic_name] + (
-            [self.clock_pub.topic_name] if self.mode == 'lockstep' else [])
+                settle_time=0.0 if barrier else p['start_settle_time'], barrier=barrier)
+        # The barrier's entries for our own outputs are the writers' (start_hold); the others are graph counts.
+        own = {pub.topic_name for pub in outputs}
+        self.graph_barrier = [(t, n) for t, n in barrier if self.resolve_topic_name(t) not in own]
+        runtime.attach(ros_io.SteadyTimers(self, self.steady))
         # Logged by ros_io.run_node once the parameters passed its checks (an error comes alone).
         self.startup_line = (
-            f'start: {self.mode}, Ts={p["sample_time"]} s, q(0)={q0.tolist()} rad, command_limit='
-            f'{p["command_limit"]} rad/s, marker_decimation={self.marker_decimation}, {start}, namespace {self.get_namespace()}, '
-            f'in {self.command_sub.topic_name}, out {", ".join(topics_out)}')
+            f'start: {p["mode"]}, Ts={p["sample_time"]} s, q(0)={runtime.plant.q.tolist()} rad, command_limit='
+            f'{p["command_limit"]} rad/s, marker_decimation={p["marker_decimation"]}, {runtime.describe()}, '
+            f'namespace {self.get_namespace()}, in {self.command_sub.topic_name}, '
+            f'out {", ".join(pub.topic_name for pub in outputs)}')
 
     @property
     def rejected(self):
-        return self.monitor.total
+        return self.runtime.monitor.total
 
-    def now_ns(self):
-        return self.steady.now().nanoseconds
+    def spin_loop(self, executor):
+        """node_tools.spin_own_schedule: the mode's own loop (real time), then the usual spinning."""
+        self.runtime.run(lambda timeout: executor.spin_once(timeout_sec=timeout), lambda: ros_io.ok(self))
 
-    def set_timeouts(self):
-        key = 'command_timeout' if self.mode == 'realtime' else 'lockstep_stale_timeout'
-        self.command_fresh.timeout_ns = ros_io.seconds_to_ns(self.live[key])
-
-    def set_live(self, values):
-        self.live = values
-        self.set_timeouts()
-
-    def set_stale(self, stale):
-        if stale == self.stale:
-            return
-        self.stale = stale
-        if stale:
-            self.stale_events += 1
-            self.get_logger().warning('joint_speed_command stale: ' + (
-                'joints stopped (zero speed)' if self.mode == 'realtime' else 'plant holds (lock-step paused)'),
-                throttle_duration_sec=1.0)
-        else:
-            self.get_logger().info('joint_speed_command is back', throttle_duration_sec=1.0)
-
-    # lock-step -------------------------------------------------------------------------------
-    def check_barrier(self):
-        missing = [f'{t} ({self.count_subscribers(t)}/{n})' for t, n in self.graph_barrier if self.count_subscribers(t) < n]
-        if missing:
-            if not self.barrier_logged:
-                self.barrier_logged = True
-                self.get_logger().info('start: holding sample 0 for start_barrier: ' + ', '.join(missing))
-            self.barrier_since = None
-            return
-        if self.barrier_since is None:
-            self.barrier_since = self.now_ns()
-        if self.now_ns() - self.barrier_since < self.settle_time * 1e9:
-            return
-        self.barrier_timer.cancel()
-        self.started = True
-        self.publish_step()
-
-    def publish_step(self):
-        stamp_ns = self.plant.step_count * self.sample_ns  # integer, exact for any k
-        clock = ClockMsg()
-        ros_io.set_stamp(clock.clock, stamp_ns)
-        self.publish(self.clock_pub, clock)
-        self.publish_state(stamp_ns)
-
+    # the runtime's outputs ---------------------------------------------------------------------
     def publish(self, pub, msg):
         """Publish, or (lock-step, before the start handshake holds) keep it for then."""
         if self.start_hold is None:
@@ -209,13 +129,15 @@ class PumaSimNode(Node):
         else:
             self.start_hold.offer(lambda: pub.publish(msg), pub)
 
-    def publish_state(self, stamp_ns, pose=True):
-        self.publish(self.state_pub, self.state_out.message(stamp_ns, self.plant.q, self.plant.q_dot))
-        if self.marker_decimation and self.plant.step_count % self.marker_decimation == 0:
-            self.publish_markers(stamp_ns)
-        if not pose:
-            return
-        transform = kinematics.fkine(self.plant.q)
+    def clock(self, stamp_ns):
+        msg = ClockMsg()
+        ros_io.set_stamp(msg.clock, stamp_ns)
+        self.publish(self.clock_pub, msg)
+
+    def state(self, stamp_ns, q, q_dot):
+        self.publish(self.state_pub, self.state_out.message(stamp_ns, q, q_dot))
+
+    def pose(self, stamp_ns, transform):
         pose = PoseStamped()
         ros_io.set_stamp(pose.header.stamp, stamp_ns)
         pose.header.frame_id = 'base_shoulder'
@@ -224,102 +146,29 @@ class PumaSimNode(Node):
         o.x, o.y, o.z, o.w = rotation_to_quaternion(transform[:3, :3])
         self.publish(self.pose_pub, pose)
 
-    def publish_markers(self, stamp_ns):
+    def markers(self, stamp_ns, link_points, ee_path):
         """The arm (link origins as a line, joints as spheres) and the end-effector path so far, in base_shoulder."""
-        points = kinematics.link_origins(self.plant.q)
-        self.ee_path.append(kinematics.fkine(self.plant.q)[:3, 3])
-        del self.ee_path[:-MARKER_PATH_POINTS]
-        self.publish(self.marker_pub, robot_markers(stamp_ns, points, self.ee_path))
+        self.publish(self.marker_pub, robot_markers(stamp_ns, link_points, ee_path))
 
-    def on_command(self, msg):
-        """:param msg: joint_state_cdr.JointStateData (stream_io)"""
-        if self.mode == 'lockstep' and not self.started:
-            return
-        stamp_ns = msg.stamp_ns
-        expected_ns = self.plant.step_count * self.sample_ns if self.mode == 'lockstep' else None
-        rejection = validation.check_vector(msg.velocity, msg.name, stamp_ns, expected_names=self.joint_names,
-                                            bound=self.live['command_limit'], last_stamp_ns=self.last_command_stamp,
-                                            allow_repeat=self.mode == 'realtime', expected_stamp_ns=expected_ns)
-        now = self.now_ns()
-        if rejection is None and self.mode == 'realtime' and stamp_ns > now:
-            rejection = validation.Rejection('stamp_unexpected', f'stamp {stamp_ns} ns is ahead of this '
-                                                                 f'simulator\'s clock ({now} ns)')
-        if rejection is not None:
-            self.monitor.reject('joint_speed_command', rejection)
-            return
-        self.last_command_stamp = stamp_ns
-        # Real time: a command is as old as the joint state it answers (its stamp, our steady clock), so one
-        # that waited in a queue (a stalled process) is not taken as fresh.
-        self.command_fresh.touch(stamp_ns if self.mode == 'realtime' else now)
-        velocity = np.asarray(msg.velocity, dtype=float)
-        if self.mode == 'realtime':
-            self.last_command = velocity
-            if stamp_ns == self.last_state_stamp:
-                self.rt.answered(now - stamp_ns)  # arrival minus the tick it answers
-            return
-        self.set_stale(False)
-        self.plant.step(velocity)
-        self.publish_step()
+    def diagnostics(self, level, message, key_values):
+        self.diag_pub.publish(ros_io.diagnostics(self, 'puma_sim', level, message, key_values))
 
-    def check_lockstep_stale(self):
-        if self.started and self.command_fresh.stale(self.now_ns()):
-            self.set_stale(True)
+    def holding(self):
+        return self.start_hold is not None and not self.start_hold.open
 
-    # real time -------------------------------------------------------------------------------
-    def realtime_loop(self, executor):
-        """Tick on absolute deadlines; between ticks, spin for commands until the deadline is near."""
-        set_timer_slack_ns(1)  # nanosleep wakes up ~50 us late with the default slack
-        schedule = TickSchedule(self.sample_ns, time.monotonic_ns())  # the steady clock of rclpy's STEADY_TIME
-        while ros_io.ok(self):
-            remaining = schedule.remaining(time.monotonic_ns())
-            if remaining > SPIN_MARGIN_NS:
-                executor.spin_once(timeout_sec=(remaining - SPIN_MARGIN_NS) / 1e9)
-                continue
-            if remaining > 0:
-                time.sleep(remaining / 1e9)
-            # A command that arrived in the margin (public API: one spin_once(0), ~70-80 us p50 on the
-            # 2-core machine, which the tick then comes late by; the deadlines stay on the k*Ts grid).
-            executor.spin_once(timeout_sec=0)
-            now = time.monotonic_ns()
-            self.on_tick(now, schedule.tick(now))
+    def hold_reason(self):
+        return self.start_hold.reason
 
-    def on_tick(self, now, steps=1):
-        # Before the first command, and once the last one is older than command_timeout: stand still.
-        fresh = self.command_fresh.last_ns is not None and not self.command_fresh.stale(now)
-        self.set_stale(self.command_fresh.last_ns is not None and not fresh)
-        on_time = self.last_state_stamp is not None and self.last_command_stamp == self.last_state_stamp
-        self.rt.tick(now, on_time, steps - 1, self.command_fresh.last_ns is not None)
-        command = self.last_command if fresh else np.zeros(kinematics.N_JOINTS)
-        for _ in range(steps):  # a skipped sample: the held command acts for it too
-            self.plant.step(command)
-        self.last_state_stamp = now
-        self.publish_state(now, pose=self.rt.ticks % self.pose_decimation == 0)
+    def missing_subscribers(self):
+        """The start_barrier topics (beyond our own outputs) still short of subscribers: ``'topic (n/N)'``."""
+        counts = [(t, self.count_subscribers(t), n) for t, n in self.graph_barrier]
+        return [f'{t} ({c}/{n})' for t, c, n in counts if c < n]
+
+    def flush(self):
+        ros_io.close_lockstep(self, self.start_hold, (self.state_pub, self.clock_pub, self.pose_pub, self.marker_pub))
 
     def close(self):
-        if self.mode == 'realtime':
-            print('REALTIME_STATS ' + json.dumps(self.rt.summary()), flush=True)
-        else:  # what was sent reaches every reader (the recorder's included) first
-            ros_io.close_lockstep(self, self.start_hold, (self.state_pub, self.clock_pub, self.pose_pub, self.marker_pub))
-
-    def publish_diagnostics(self):
-        if not self.started:
-            level, message = DiagnosticStatus.WARN, 'waiting for the start barrier'
-        elif self.start_hold is not None and not self.start_hold.open:
-            level, message = DiagnosticStatus.WARN, 'holding sample 0: ' + (self.start_hold.reason or 'peers')
-        elif self.stale:
-            level, message = DiagnosticStatus.ERROR, 'stale command: ' + (
-                'joints stopped' if self.mode == 'realtime' else 'plant holds')
-        elif self.command_fresh.last_ns is None:
-            level, message = DiagnosticStatus.WARN, 'waiting for joint_speed_command'
-        else:
-            level, message = DiagnosticStatus.OK, 'running'
-        age = self.command_fresh.age_ns(self.now_ns())
-        values = [('steps', self.plant.step_count), ('sim_time_s', self.plant.time), ('stale', self.stale),
-                  ('stale_events', self.stale_events),
-                  ('command_age_s', 'none' if age is None else f'{age / 1e9:.4f}')]
-        if self.mode == 'realtime':
-            values += [(f'realtime_{k}', v) for k, v in self.rt.summary().items()]
-        self.diag_pub.publish(ros_io.diagnostics(self, 'puma_sim', level, message, values + self.monitor.key_values()))
+        self.runtime.close()
 
 
 HELP = ros_io.help_text('puma_sim', __doc__.strip().splitlines()[0], TOPICS, SPEC)
