@@ -13,7 +13,7 @@ import rclpy
 from rcl_interfaces.msg import ParameterType
 from rclpy.context import Context
 
-from bringup_scripts.launcher import domains
+from sm_launch import domains
 from kinematic_controller.node import KinematicControllerNode
 from kinematic_controller.parameters import SPEC as CONTROLLER_SPEC
 from puma_sim.node import PumaSimNode
