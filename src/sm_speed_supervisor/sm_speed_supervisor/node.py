@@ -46,7 +46,7 @@ from . import ros_io, stream_io
 from .pairing import INPUTS
 from .parameters import SPEC, TOPICS
 from .start_gate import parse_barrier
-from .supervision import runtime_class
+from .modes import runtime_class
 
 #: The inputs taken raw and decoded by joint_state_cdr, path_speed and supervisor_state sent as CDR bytes
 #: (stream_io); False: rclpy message objects (the reference path; the bytes on the wire are the same).
@@ -61,7 +61,7 @@ STAMPED_NAMES = ('lambda',)
 
 class SupervisorNode(Node):
     """Declares the parameters, creates the publishers, subscriptions and timers; ``self.runtime`` (the mode's
-    ``supervision`` class) decides what each event does and answers through the methods below."""
+    ``modes`` class) decides what each event does and answers through the methods below."""
 
     def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
         super().__init__('sm_speed_supervisor', **kwargs)

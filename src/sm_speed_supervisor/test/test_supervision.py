@@ -1,12 +1,12 @@
-"""supervision: each mode's behaviour on plain data (no rclpy): answers, stale ramps, shutdown, consumers, sources."""
+"""supervision and modes: each mode's behaviour on plain data (no rclpy): answers, stale ramps, shutdown, consumers, sources."""
 
 import numpy as np
 import pytest
 from joint_state_cdr import JointStateData
 
 from sm_speed_supervisor.parameters import SPEC
-from sm_speed_supervisor.supervision import (ERROR, ConsumerCount, Lockstep, RealtimeEvent, RealtimeTimer,
-                                             runtime_class)
+from sm_speed_supervisor.modes import Lockstep, RealtimeEvent, RealtimeTimer, runtime_class
+from sm_speed_supervisor.supervision import ERROR, ConsumerCount
 
 TS = 0.001
 NAMES = ['a', 'b']
