@@ -31,6 +31,7 @@ ROSDEP_KEYS = {
     'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis',
     'rosbags': 'python3-rosbags-pip',
+    'zstandard': 'python3-zstandard',
     'rclpy': 'rclpy',
     'ament_index_python': 'ament_index_python',
     'diagnostic_msgs': 'diagnostic_msgs',

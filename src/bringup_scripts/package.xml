@@ -3,7 +3,7 @@
 <package format="3">
   <name>bringup_scripts</name>
   <version>0.1.0</version>
-  <description>The paper experiments (sm_paper, sm_analyze): the batch engine, runs of the real graph, Table 1 and figures from bags; the launch file and configs that start the graph.</description>
+  <description>The paper experiments (sm_paper, sm_analyze, sm_fleet): the batch engine, runs of the real graph, Table 1 and figures from bags; the launch files and configs that start the graph.</description>
   <maintainer email="dev@sm-speed-supervisor.invalid">sm-speed-supervisor developers</maintainer>
   <license>Apache-2.0</license>
 

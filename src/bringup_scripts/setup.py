@@ -18,7 +18,7 @@ setup(
     zip_safe=True,
     maintainer='sm-speed-supervisor developers',
     maintainer_email='dev@sm-speed-supervisor.invalid',
-    description='The paper experiments (sm_paper, sm_analyze, sm_fleet): the batch engine, runs of the real graph, Table 1 and figures from bags; the launch file and configs that start the graph.',
+    description='The paper experiments (sm_paper, sm_analyze, sm_fleet): the batch engine, runs of the real graph, Table 1 and figures from bags; the launch files and configs that start the graph.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -18,6 +18,7 @@
 
   <test_depend>puma_sim</test_depend>
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>joint_state_cdr</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -19,6 +19,7 @@
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-hypothesis</test_depend>
+  <test_depend>joint_state_cdr</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

@@ -13,6 +13,7 @@
   <!-- rosbags reads sqlite3 and compressed bags (rosbags_io.py) and ros2idl schemas. -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-zstandard</exec_depend>
   <test_depend>rclpy</test_depend>
   <test_depend>std_msgs</test_depend>
   <test_depend>python3-numpy</test_depend>

@@ -14,7 +14,7 @@ from metadata.yaml and finds a file's messages only through a topic whose offere
 file's: in bags of rosbag2 Foxy and Galactic the two differ (the topics table keeps Fast DDS's
 infinite durations, {2147483647, 4294967295}; metadata.yaml may hold 0), and it then yields no
 message at all. metadata.yaml is only compared with what the files hold (:mod:`.counts`). The
-decompression of file- and message-compressed bags uses the zstd module rosbags itself uses.
+decompression of file- and message-compressed bags uses zstandard, as mcap does.
 """
 
 import contextlib
@@ -33,11 +33,9 @@ _SCHEMA_ENCODINGS = {'MSG': 'ros2msg', 'IDL': 'ros2idl', 'NONE': ''}
 
 
 def _zstd():
-    try:
-        from compression import zstd    # Python 3.14
-    except ImportError:
-        from backports import zstd      # rosbags' dependency before 3.14
-    return zstd
+    """zstd through ``zstandard``, the library mcap decompresses its chunks with."""
+    import zstandard
+    return zstandard
 
 
 def _storage_text(source: BagSource) -> str:
@@ -70,7 +68,8 @@ def _storages(source: BagSource):
             for file in files:
                 target = tmp / file.stem        # 'x_0.db3.zstd' -> 'x_0.db3'
                 try:
-                    with open(file, 'rb') as raw, zstd.open(raw, 'rb') as src, open(target, 'wb') as dst:
+                    with open(file, 'rb') as raw, zstd.ZstdDecompressor().stream_reader(raw) as src, \
+                            open(target, 'wb') as dst:
                         shutil.copyfileobj(src, dst)
                 except Exception as exc:    # OSError, the zstd module's own errors
                     raise _read_error(source, file, exc) from None
@@ -182,7 +181,9 @@ def messages(source: BagSource, wanted: Optional[set], decode: bool,
     """
     from .decode import decoder_for
 
-    decompress = _zstd().decompress if source.compression_mode == 'message' else None
+    # A frame may not state its content size: decompressobj reads it whole either way.
+    decompress = (lambda data: _zstd().ZstdDecompressor().decompressobj().decompress(data)) \
+        if source.compression_mode == 'message' else None
     with _storages(source) as readers:
         definitions = _definitions(readers)
         decoders = {}
