@@ -15,24 +15,25 @@ from pathlib import Path
 
 import pytest
 from bringup_scripts.bag import ament
-from bringup_scripts.launcher import domains
 from bringup_scripts.launcher.process import ProcessGroup
 
 VENV = Path(sys.prefix)
 EXECUTABLES = ['puma_sim', 'kinematic_controller', 'sm_speed_supervisor', 'sm_paper', 'sm_record',
                'sm_replay', 'sm_bag_recover', 'sm_info', 'sm_analyze', 'sm_view']
 COUNT = 25
-DOMAIN_ID = domains.claim()
 
 pytestmark = pytest.mark.skipif(
     not ament.holds_ament_index(sys.prefix),
     reason='the ROS packages are not in this venv (system ROS: source its setup.bash instead)')
 
 
-def activated_environment():
-    """What a shell has after ``source .venv/bin/activate`` with nothing else set up."""
-    env = {k: v for k, v in os.environ.items() if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'VIRTUAL_ENV')}
-    env['ROS_DOMAIN_ID'] = str(DOMAIN_ID)
+def activated_environment(domain_id=None):
+    """What a shell has after ``source .venv/bin/activate`` with nothing else set up, on ``domain_id`` (none:
+    ROS_DOMAIN_ID unset)."""
+    env = {k: v for k, v in os.environ.items()
+           if k not in ('AMENT_PREFIX_PATH', 'PYTHONPATH', 'VIRTUAL_ENV', 'ROS_DOMAIN_ID')}
+    if domain_id is not None:
+        env['ROS_DOMAIN_ID'] = str(domain_id)
     env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     env['PYTHONUNBUFFERED'] = '1'
     return env
@@ -43,9 +44,9 @@ def in_venv(command):
     return ['bash', '-c', f'source "{VENV}/bin/activate" && exec {command}']
 
 
-def test_activation_leaves_ament_prefix_path_unset_and_puts_the_venv_first():
+def test_activation_leaves_ament_prefix_path_unset_and_puts_the_venv_first(module_ros_domain):
     proc = subprocess.run(in_venv('bash -c \'echo "${AMENT_PREFIX_PATH-unset}"; command -v sm_record\''),
-                          env=activated_environment(), capture_output=True, text=True, timeout=60)
+                          env=activated_environment(module_ros_domain), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     unset, where = proc.stdout.split()
     assert unset == 'unset'
@@ -53,8 +54,8 @@ def test_activation_leaves_ament_prefix_path_unset_and_puts_the_venv_first():
 
 
 @pytest.mark.parametrize('exe', EXECUTABLES)
-def test_every_executable_answers_help(exe):
-    proc = subprocess.run(in_venv(f'{exe} --help'), env=activated_environment(), capture_output=True,
+def test_every_executable_answers_help(exe, module_ros_domain):
+    proc = subprocess.run(in_venv(f'{exe} --help'), env=activated_environment(module_ros_domain), capture_output=True,
                           text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert 'usage' in proc.stdout.lower() or exe in proc.stdout
@@ -97,9 +98,9 @@ def read_with_rosbags(bag_dir):
     return found
 
 
-def test_sm_record_from_the_activated_venv_records_what_rosbags_reads(tmp_path):
+def test_sm_record_from_the_activated_venv_records_what_rosbags_reads(tmp_path, module_ros_domain):
     bag_dir = tmp_path / 'bag'
-    group = ProcessGroup(str(tmp_path / 'logs'), activated_environment())
+    group = ProcessGroup(str(tmp_path / 'logs'), activated_environment(module_ros_domain))
     try:
         group.start('sm_record', in_venv(
             f'sm_record --output {bag_dir} --topic speed:std_msgs/msg/Float64 '
@@ -116,18 +117,18 @@ def test_sm_record_from_the_activated_venv_records_what_rosbags_reads(tmp_path):
     assert [list(m.position) for m in found['/joints']] == [[float(k), -float(k)] for k in range(COUNT)]
 
     # sm_replay publishes it and sm_bag_recover rewrites it, from the same shell.
-    proc = subprocess.run(in_venv(f'sm_replay --rate 20 {bag_dir}'), env=activated_environment(),
+    proc = subprocess.run(in_venv(f'sm_replay --rate 20 {bag_dir}'), env=activated_environment(module_ros_domain),
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert f'published {2 * COUNT} messages' in proc.stderr, proc.stderr
 
     proc = subprocess.run(in_venv(f'sm_bag_recover {bag_dir} --output {tmp_path / "copy"}'),
-                          env=activated_environment(), capture_output=True, text=True, timeout=120)
+                          env=activated_environment(module_ros_domain), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert [m.data for m in read_with_rosbags(tmp_path / 'copy')['/speed']] == [0.5 * k for k in range(COUNT)]
 
 
-def test_sm_record_without_an_ament_index_fails_at_start_with_one_line(tmp_path):
+def test_sm_record_without_an_ament_index_fails_at_start_with_one_line(tmp_path, module_ros_domain):
     """An interpreter whose prefix holds no index and no AMENT_PREFIX_PATH: refuse before recording."""
     bag_dir = tmp_path / 'bag'
     # The same recorder with sys.prefix pointing at an empty directory (as a system Python would).
@@ -135,7 +136,7 @@ def test_sm_record_without_an_ament_index_fails_at_start_with_one_line(tmp_path)
             'from bringup_scripts.tools.recorder import main; sys.exit(main())')
     proc = subprocess.run(
         in_venv(f"python -c {shlex.quote(code)} --output {bag_dir} --topic speed:std_msgs/msg/Float64"),
-        env=activated_environment(), capture_output=True, text=True, timeout=120)
+        env=activated_environment(module_ros_domain), capture_output=True, text=True, timeout=120)
     assert proc.returncode == 1
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('sm_record: error: '), proc.stderr
@@ -147,7 +148,7 @@ def test_sm_record_without_an_ament_index_fails_at_start_with_one_line(tmp_path)
 @pytest.mark.slow
 def test_sm_paper_and_sm_analyze_from_the_activated_venv(tmp_path):
     """The graph engine's recorder child inherits the venv's environment; the bag analyses alone."""
-    env = {k: v for k, v in activated_environment().items() if k != 'ROS_DOMAIN_ID'}   # sm_paper claims its own
+    env = activated_environment()   # sm_paper claims its own domain
     proc = subprocess.run(in_venv(f'sm_paper --scenario regular --case 1 --no-plots --out {tmp_path / "paper"}'),
                           env=env, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]

@@ -22,19 +22,17 @@ import pytest
 from bringup_scripts import bag
 from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
-from bringup_scripts.launcher import domains
 from bringup_scripts.tools import analyze, info, recover, replay
 
-DOMAIN = domains.claim(1)
 TOOLS = {'sm_analyze': analyze.main, 'sm_bag_recover': recover.main, 'sm_replay': replay.main}
 
 
 @pytest.fixture(scope='module')
-def run_bag(tmp_path_factory):
+def run_bag(tmp_path_factory, module_ros_domain):
     """A short regular-case-1 run (160 samples, 250 kB in a few chunks) recorded by the graph engine."""
     out = tmp_path_factory.mktemp('graph')
     config = dataclasses.replace(paper_case('regular', 1), lambda_end=0.5)
-    _trace, extra = run_graph(config, str(out), domain_id=DOMAIN)
+    _trace, extra = run_graph(config, str(out), domain_id=module_ros_domain)
     path = Path(extra['bag'])
     [mcap_file] = bag.mcap_files(path)
     return path, mcap_file, mcap_file.read_bytes()
@@ -231,8 +229,8 @@ def test_a_garbage_metadata_yaml_recovers_from_the_mcap(run_bag, tmp_path, capsy
     assert rosbags_counts(out_dir) == mcap_counts(mcap_file)
 
 
-def _child_env():
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+def _child_env(domain_id):
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     return env
 
 
@@ -250,20 +248,20 @@ def clock_byte(data, index):
     return None
 
 
-def test_the_commands_refuse_a_damaged_bag_in_one_line_and_ignore_crc_proceeds(run_bag, tmp_path):
+def test_the_commands_refuse_a_damaged_bag_in_one_line_and_ignore_crc_proceeds(run_bag, tmp_path, module_ros_domain):
     path, _mcap_file, original = run_bag
     index = next(i for i in chunk_indexes(original)[1:] if clock_byte(original, i) is not None)
     damaged = damaged_copy(run_bag, tmp_path, {clock_byte(original, index): 0x01})
     for name, code in (('sm_analyze', 1), ('sm_replay', 2)):   # sm_bag_recover: test_recover_* below
         p = subprocess.run([name] + tool_argv(name, damaged, tmp_path), capture_output=True, text=True,
-                           env=_child_env(), timeout=60)
+                           env=_child_env(module_ros_domain), timeout=60)
         assert p.returncode == code and len(p.stderr.splitlines()) == 1, (name, p.stderr)
         assert p.stderr.startswith(f'{name}: error: ') and f'chunk at byte {index.chunk_start_offset}: CRC mismatch' in p.stderr
     for name in TOOLS:
         argv = tool_argv(name, damaged, tmp_path) + ['--ignore-crc']
         if name == 'sm_replay':
             argv += ['--rate', '10']
-        p = subprocess.run([name] + argv, capture_output=True, text=True, env=_child_env(), timeout=60)
+        p = subprocess.run([name] + argv, capture_output=True, text=True, env=_child_env(module_ros_domain), timeout=60)
         assert p.returncode == 0, (name, p.stderr)
         warnings = [line for line in p.stderr.splitlines() if 'warning:' in line]
         assert len(warnings) == 1 and warnings[0].startswith(f'{name}: warning: '), (name, p.stderr)
@@ -386,7 +384,8 @@ def recovered_messages(bag_dir):
     return by_mcap
 
 
-def test_recover_a_flipped_bit_in_each_of_10_random_chunks_keeps_every_other_chunk(run_bag, tmp_path):
+def test_recover_a_flipped_bit_in_each_of_10_random_chunks_keeps_every_other_chunk(run_bag, tmp_path,
+                                                                                  module_ros_domain):
     """The run's messages rewritten in small chunks; one bit flipped in one random chunk at a time (content, CRC
     field or framing): exit 0, every message of every other chunk present and byte-identical, the chunk named."""
     from collections import Counter
@@ -419,7 +418,7 @@ def test_recover_a_flipped_bit_in_each_of_10_random_chunks_keeps_every_other_chu
         (bag_dir / file.name).write_bytes(bytes(damaged))
         out_dir = tmp_path / 'recovered'
         p = subprocess.run(['sm_bag_recover', str(bag_dir), '--output', str(out_dir), '--force'], capture_output=True,
-                           text=True, env=_child_env(), timeout=120)
+                           text=True, env=_child_env(module_ros_domain), timeout=120)
         context = f'byte {byte} ({byte - offset} into the chunk at {offset})'
         assert p.returncode == 0, (context, p.stderr)
         assert f'chunk at byte {offset}' in p.stdout + p.stderr, (context, p.stdout)

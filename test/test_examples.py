@@ -18,7 +18,9 @@ import time
 
 import numpy as np
 import pytest
-from bringup_scripts.launcher import domains
+
+from support.paths import load_script
+from support.processes import start_processes
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXAMPLES = os.path.join(ROOT, 'examples')
@@ -232,15 +234,6 @@ def test_use_from_python_help_and_bad_input():
 # examples/supervisor.yaml beside examples/planar_arm_node.py) and the three nodes by hand.
 # ----------------------------------------------------------------------------------------------
 
-DOMAIN_ID = domains.claim()
-
-
-def start_group(tmp_path):
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from dropin_helpers import start_processes
-    return start_processes(tmp_path, DOMAIN_ID)
-
-
 def readme_output(start):
     """The README's plain ``` block that starts with ``start`` (what a command prints)."""
     found = [b.strip() for b in readme_blocks('') if b.startswith(start)]
@@ -248,12 +241,12 @@ def readme_output(start):
     return found[0]
 
 
-def run_worked_example(tmp_path, arm_options=()):
+def run_worked_example(tmp_path, domain_id, arm_options=()):
     """Both README commands of the worked example; ``arm_options`` go after the script's path. Returns its output."""
     supervisor = argv_of(readme_command('tools/run python -m sm_speed_supervisor.node '))
     arm = argv_of(readme_command('tools/run python examples/planar_arm_node.py '))
     arm[3:3] = arm_options
-    group = start_group(tmp_path)
+    group = start_processes(tmp_path, domain_id)
     cwd = os.getcwd()
     os.chdir(ROOT)  # the README's relative paths
     try:
@@ -268,16 +261,16 @@ def run_worked_example(tmp_path, arm_options=()):
     return group.log_tail('planar_arm', 50).splitlines()
 
 
-def test_readme_worked_example_prints_what_the_readme_shows(tmp_path):
-    lines = run_worked_example(tmp_path)
+def test_readme_worked_example_prints_what_the_readme_shows(tmp_path, ros_domain):
+    lines = run_worked_example(tmp_path, ros_domain)
     assert lines[-1] == readme_output('lambda reached'), lines
 
 
-def test_planar_arm_node_beside_the_supervisor_node_gives_the_python_example_numbers(tmp_path):
+def test_planar_arm_node_beside_the_supervisor_node_gives_the_python_example_numbers(tmp_path, ros_domain):
     """The worked example's commands with ``--json``: the numbers of the one-process loop to 1e-12."""
-    sys.path.insert(0, EXAMPLES)
-    from use_from_python import run, summary
-    line = [ln for ln in run_worked_example(tmp_path, ['--json']) if ln.startswith('{')][-1]
+    example = load_script(os.path.join(EXAMPLES, 'use_from_python.py'))
+    run, summary = example.run, example.summary
+    line = [ln for ln in run_worked_example(tmp_path, ros_domain, ['--json']) if ln.startswith('{')][-1]
     over_ros = json.loads(line)
     # Lock-step: the same loop, the same parameters (those of the params file, not the node's
     # defaults a_f = 5, Ts = 0.001, lambda_dot_d = 5), hence the same numbers as in one process.
@@ -290,13 +283,13 @@ def test_planar_arm_node_beside_the_supervisor_node_gives_the_python_example_num
 
 
 @pytest.mark.slow
-def test_readme_three_nodes_by_hand_complete_the_path(tmp_path):
+def test_readme_three_nodes_by_hand_complete_the_path(tmp_path, ros_domain):
     """The README's three ``tools/run`` node commands as three processes, started 2 s apart in an order
     where the first messages would be lost without the start handshake (simulator, controller,
     supervisor): the controller completes regular case 4 (5213 samples, as the batch engine) and
     exits 0, the other two stop cleanly on Ctrl-C (SIGINT)."""
     names = ('puma_sim', 'kinematic_controller', 'sm_speed_supervisor')
-    group = start_group(tmp_path)
+    group = start_processes(tmp_path, ros_domain)
     cwd = os.getcwd()
     os.chdir(ROOT)
     try:
@@ -314,11 +307,11 @@ def test_readme_three_nodes_by_hand_complete_the_path(tmp_path):
     assert codes == {'puma_sim': 0, 'sm_speed_supervisor': 0}, {n: group.log_tail(n) for n in codes}
 
 
-def test_planar_arm_node_help_and_missing_supervisor(tmp_path):
+def test_planar_arm_node_help_and_missing_supervisor(tmp_path, ros_domain):
     proc = subprocess.run([sys.executable, os.path.join(EXAMPLES, 'planar_arm_node.py'), '--help'],
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and 'ROS 2 node' in proc.stdout
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     proc = subprocess.run([sys.executable, os.path.join(EXAMPLES, 'planar_arm_node.py'), '--timeout', '1',
                            '--ros-args', '-r', '__ns:=/nobody_here'], capture_output=True, text=True, timeout=60,
                           env=env)
@@ -327,14 +320,14 @@ def test_planar_arm_node_help_and_missing_supervisor(tmp_path):
 
 
 @pytest.mark.slow
-def test_readme_launch_file_runs_the_paper_graph(tmp_path):
+def test_readme_launch_file_runs_the_paper_graph(tmp_path, ros_domain):
     """The README's sm_launch command as written (in a scratch folder): the controller completes regular
     case 4 and ends the launch (exit 0), the bag holds every sample; the ros2 launch twin has the same arguments."""
     command = readme_command('tools/run sm_launch bringup_scripts paper.launch.yaml')
     argv = argv_of(command)
     twin = readme_command('ros2 launch bringup_scripts paper.launch.yaml')
     assert argv_of(twin)[2:] == argv[2:]
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    env = dict(os.environ, ROS_DOMAIN_ID=str(ros_domain), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
     proc = subprocess.run([os.path.join(ROOT, argv[0])] + argv[1:], cwd=tmp_path, env=env, capture_output=True,
                           text=True, timeout=600)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
@@ -363,7 +356,7 @@ def scara_commands():
 
 
 @pytest.mark.parametrize('stamps', ['steady', 'counter', 'sim'])
-def test_the_scara_example_runs_in_real_time_beside_the_supervisor_node(tmp_path, stamps):
+def test_the_scara_example_runs_in_real_time_beside_the_supervisor_node(tmp_path, stamps, ros_domain):
     """With the example's params file (no clock check): stamps from CLOCK_MONOTONIC, a sample counter from 0, or
     sim time the supervisor has no /clock for, all answered; the path completes within the tube."""
     with open(os.path.join(ROOT, 'docs', 'dropin.md')) as f:
@@ -372,7 +365,7 @@ def test_the_scara_example_runs_in_real_time_beside_the_supervisor_node(tmp_path
     supervisor, arm = (argv_of(c) for c in scara_commands())
     assert supervisor[3:5] == ['sm_speed_supervisor.node', '--ros-args'] and arm[2].endswith('scara_realtime_node.py')
     arm[3:3] = ['--json', '--timeout', '60', '--stamps', stamps]
-    group = start_group(tmp_path)
+    group = start_processes(tmp_path, ros_domain)
     cwd = os.getcwd()
     os.chdir(ROOT)  # the docstring's relative paths
     try:

@@ -13,18 +13,15 @@ ROS_DOMAIN_IDs of this file's own, localhost-only discovery. Every wait is bound
 import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 import yaml
 
 from bringup_scripts import bag
-from bringup_scripts.launcher import domains
 
-sys.path.insert(0, str(Path(__file__).parent))
-from test_replay_e2e import START_TIMEOUT, Listener, Proc, child_env, replay_argv  # noqa: E402
+from support.listener import Listener
+from support.processes import START_TIMEOUT, Proc, child_env, replay_argv
 
-DOMAIN = domains.claim(1)
 NS = 1_000_000_000
 T0_NS = 1000 * NS
 N = 10
@@ -139,8 +136,8 @@ MAKERS = {
 
 
 @pytest.fixture(scope='module')
-def listener():
-    lst = Listener(DOMAIN)
+def listener(module_ros_domain):
+    lst = Listener(module_ros_domain)
     from std_msgs.msg import Float64
     lst.subscribe('/qd', Float64)
     lst.subscribe('/renamed', Float64)
@@ -161,12 +158,12 @@ def test_bag_reads_back_whole(tmp_path, kind):
 
 
 @pytest.mark.parametrize('kind', list(MAKERS))
-def test_bag_replays_into_a_listener(tmp_path, kind, listener):
+def test_bag_replays_into_a_listener(tmp_path, kind, listener, module_ros_domain):
     path = MAKERS[kind](tmp_path / kind)
     listener.messages['/qd'].clear()
     extra = ['--topics', '/qd'] if kind == 'no-leading-slash' else []
     proc = Proc(tmp_path, 'replay', replay_argv(path, '--wait-for-subscribers', 1, '--timeout', 60, *extra),
-                DOMAIN)
+                module_ros_domain)
     try:
         code = listener.spin_until_exit(proc)
         assert code == 0, proc.output
@@ -178,11 +175,11 @@ def test_bag_replays_into_a_listener(tmp_path, kind, listener):
         proc.kill()
 
 
-def test_slashless_names_in_remap_and_wait_reply(tmp_path, listener):
+def test_slashless_names_in_remap_and_wait_reply(tmp_path, listener, module_ros_domain):
     path = rosbags_float_bag(tmp_path / 'noslash', topic='qd')
     listener.messages['/renamed'].clear()
     proc = Proc(tmp_path, 'replay', replay_argv(path, '--remap', '/qd:=/renamed', '--wait-for-subscribers', 1,
-                                                '--timeout', 60), DOMAIN)
+                                                '--timeout', 60), module_ros_domain)
     try:
         assert listener.spin_until_exit(proc) == 0, proc.output
         assert len(listener.messages['/renamed']) == N
@@ -190,13 +187,19 @@ def test_slashless_names_in_remap_and_wait_reply(tmp_path, listener):
         proc.kill()
     # --wait-reply accepts the other spelling too (it times out here: nobody replies).
     out = subprocess.run(replay_argv(path, '--wait-reply', '/qd:/nobody_replies', '--timeout', 1, '--quiet'),
-                         env=child_env(DOMAIN), capture_output=True, text=True, timeout=START_TIMEOUT)
+                         env=child_env(module_ros_domain), capture_output=True, text=True, timeout=START_TIMEOUT)
     assert 'is not a replayed topic' not in out.stderr, out.stderr
     assert out.returncode == 1, out.stderr
 
 
-def one_line(argv, code):
-    out = subprocess.run(replay_argv(*argv), env=child_env(DOMAIN), capture_output=True, text=True,
+@pytest.fixture
+def one_line(module_ros_domain):
+    """check(argv, code): sm_replay ARGV exits ``code`` with one ``sm_replay: error:`` line, which it returns."""
+    return lambda argv, code: one_line_on(module_ros_domain, argv, code)
+
+
+def one_line_on(domain, argv, code):
+    out = subprocess.run(replay_argv(*argv), env=child_env(domain), capture_output=True, text=True,
                          timeout=START_TIMEOUT, stdin=subprocess.DEVNULL)
     assert out.returncode == code, out.stderr
     assert 'Traceback' not in out.stderr
@@ -205,7 +208,7 @@ def one_line(argv, code):
     return lines[0]
 
 
-def test_unreadable_bags_are_refused_with_their_cause(tmp_path):
+def test_unreadable_bags_are_refused_with_their_cause(tmp_path, one_line):
     lz4 = rosbags_float_bag(tmp_path / 'lz4', compression='file')
     meta = lz4 / 'metadata.yaml'
     meta.write_text(meta.read_text().replace('compression_format: zstd', 'compression_format: lz4'))
@@ -228,9 +231,10 @@ def test_unreadable_bags_are_refused_with_their_cause(tmp_path):
     assert "schema encoding 'jsonschema'" in one_line([json_bag], 2)
 
 
-def test_timed_out_wait_prints_no_done_line(tmp_path):
+def test_timed_out_wait_prints_no_done_line(tmp_path, module_ros_domain):
     path = rosbags_float_bag(tmp_path / 'b')
-    out = subprocess.run(replay_argv(path, '--wait-for-subscribers', 2, '--timeout', 1), env=child_env(DOMAIN),
+    out = subprocess.run(replay_argv(path, '--wait-for-subscribers', 2, '--timeout', 1),
+                         env=child_env(module_ros_domain),
                          capture_output=True, text=True, timeout=START_TIMEOUT, stdin=subprocess.DEVNULL)
     assert out.returncode == 1, out.stderr
     lines = out.stderr.strip().splitlines()

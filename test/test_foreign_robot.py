@@ -1,6 +1,6 @@
 """The real supervisor node beside a controller for another robot: a 7-joint Panda, written by this test.
 
-``test/foreign_robot/panda_node.py`` (its own process) runs a redundant resolved-rate controller
+``test/support/foreign_robot/panda_node.py`` (its own process) runs a redundant resolved-rate controller
 (damped pseudo-inverse of the Panda's 3x7 position Jacobian from roboticstoolbox-python, plus
 proportional feedback), its own per-joint clipping and an integrator plant, on a horizontal circle
 whose speed at lambda_dot_d needs about twice the joint limits. It talks to the supervisor on
@@ -10,22 +10,16 @@ within its limit (up to eq. 23's band), lambda_dot at the largest speed the limi
 error within the controller's own slow-speed error plus the band's effect, and lambda at its end.
 """
 
-import os
 import sys
 
 import numpy as np
 import pytest
 
-HERE = os.path.dirname(os.path.abspath(__file__))
-sys.path.insert(0, HERE)
-sys.path.insert(0, os.path.join(HERE, 'foreign_robot'))
-from dropin_helpers import start_processes, supervisor_argv  # noqa: E402
-from panda_core import KP, LAMBDA_END, LIMIT, PandaController, largest_feasible_speed, run_constant  # noqa: E402
+from sm_speed_supervisor.supervisor import SlidingModeSupervisor, chattering_amplitude
+from support.foreign_robot.panda_core import (KP, LAMBDA_END, LIMIT, PandaController, largest_feasible_speed,
+                                              run_constant)
+from support.processes import start_processes, support_env, supervisor_argv
 
-from sm_speed_supervisor.supervisor import SlidingModeSupervisor, chattering_amplitude  # noqa: E402
-from bringup_scripts.launcher import domains
-
-DOMAIN_ID = domains.claim()
 NAMESPACE = '/panda'
 TS = 0.002
 A_F = 10.0            # not the node's defaults (5.0, 5.0, 0.001): the replay below proves the file loaded
@@ -43,16 +37,16 @@ REMAPS = ['joint_speed_desired:=desired_joint_velocity', 'joint_speed_saturated:
 
 
 @pytest.fixture(scope='module')
-def panda_run(tmp_path_factory):
+def panda_run(tmp_path_factory, module_ros_domain):
     out = tmp_path_factory.mktemp('foreign_robot')
     params_file = out / 'panda_supervisor.yaml'
     params_file.write_text(PARAMS)
-    group = start_processes(out, DOMAIN_ID)
+    group = start_processes(out, module_ros_domain)
     try:
         group.start('sm_speed_supervisor', supervisor_argv(NAMESPACE, REMAPS, params_file=params_file))
-        group.start('panda_node', [sys.executable, os.path.join(HERE, 'foreign_robot', 'panda_node.py'),
+        group.start('panda_node', [sys.executable, '-m', 'support.foreign_robot.panda_node',
                                    '--out', str(out / 'panda.npz'), '--sample-time', str(TS),
-                                   '--ros-args', '-r', f'__ns:={NAMESPACE}'])
+                                   '--ros-args', '-r', f'__ns:={NAMESPACE}'], extra_env=support_env())
         group.wait_for('panda_node', timeout=300.0, watch=['sm_speed_supervisor'])
         assert group.procs['sm_speed_supervisor'].poll() is None, 'the supervisor died'
     finally:

@@ -18,12 +18,11 @@ import time
 import numpy as np
 import pytest
 
-from bringup_scripts.launcher import domains
 from bringup_scripts.launcher.process import ProcessGroup, graph_environment
+from support.paths import load_script
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 EXAMPLES = os.path.join(ROOT, 'examples')
-DOMAIN = domains.claim(2)
 SM_LAUNCH = [sys.executable, '-m', 'bringup_scripts.tools.launch']
 
 
@@ -67,7 +66,7 @@ def test_sm_launch_help_show_args_print_and_bad_input(tmp_path):
 
 
 @pytest.mark.slow
-def test_paper_launch_runs_regular_case4_equal_to_the_batch_engine(tmp_path):
+def test_paper_launch_runs_regular_case4_equal_to_the_batch_engine(tmp_path, ros_domain):
     from bringup_scripts.experiments.bag_analysis import trace_from_bag
     from bringup_scripts.experiments.batch import initial_joints, run_batch
     from bringup_scripts.experiments.graph import launch_arguments, node_parameters, params_yaml, start_barrier
@@ -82,7 +81,7 @@ def test_paper_launch_runs_regular_case4_equal_to_the_batch_engine(tmp_path):
     bag = tmp_path / 'bag'
     # Only what a user passes by hand: the scenario's shipped configs do the rest.
     metadata = launch_arguments(config, 'lockstep', params_file, bag, True)['record_metadata']
-    env = graph_environment(DOMAIN)
+    env = graph_environment(ros_domain)
     argv = SM_LAUNCH + ['bringup_scripts', 'paper.launch.yaml', 'scenario:=regular', f'params_file:={params_file}',
                         f'bag:={bag}', f'record_metadata:={metadata}', '--log-dir', str(tmp_path / 'logs')]
     launch = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -106,10 +105,10 @@ def test_paper_launch_runs_regular_case4_equal_to_the_batch_engine(tmp_path):
         np.testing.assert_allclose(trace[name], batch[name], rtol=0, atol=1e-9, err_msg=name)
 
 
-def test_supervisor_launch_beside_a_foreign_controller(tmp_path):
-    sys.path.insert(0, EXAMPLES)
-    from use_from_python import run, summary
-    group = ProcessGroup(str(tmp_path / 'group'), graph_environment(DOMAIN + 1))
+def test_supervisor_launch_beside_a_foreign_controller(tmp_path, ros_domain):
+    example = load_script(os.path.join(EXAMPLES, 'use_from_python.py'))
+    run, summary = example.run, example.summary
+    group = ProcessGroup(str(tmp_path / 'group'), graph_environment(ros_domain))
     try:
         launcher = group.start('sm_launch', SM_LAUNCH + [
             'sm_speed_supervisor', 'supervisor.launch.yaml', 'namespace:=/arm',

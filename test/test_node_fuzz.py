@@ -17,18 +17,16 @@ from std_msgs.msg import Float64
 
 from sm_speed_supervisor import ros_io, stream_io
 from sm_speed_supervisor.node import SupervisorNode
-from bringup_scripts.launcher import domains
 
-DOMAIN_ID = domains.claim()
 NAMES = [f'j{i}' for i in range(6)]
 LAMBDA_DOT_DS = (0.5, 2.0, 5.0)   # lambda_dot_d is changed live among these
 MAX_LAMBDA_DOT_D = max(LAMBDA_DOT_DS)
 
 
 class Harness:
-    def __init__(self, mode):
+    def __init__(self, mode, domain_id):
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
+        rclpy.init(context=self.context, domain_id=domain_id)
         overrides = [Parameter('mode', value=mode), Parameter('a_f', value=400.0),  # a_f*Ts = 0.4: f_SM moves fast
                      Parameter('sample_time', value=0.001), Parameter('lambda_dot_d', value=MAX_LAMBDA_DOT_D),
                      Parameter('stale_timeout', value=30.0), Parameter('joint_names', value=NAMES)]
@@ -66,8 +64,8 @@ class Harness:
 
 
 @pytest.fixture(scope='module', params=['lockstep', 'realtime'])
-def harness(request):
-    h = Harness(request.param)
+def harness(request, module_ros_domain):
+    h = Harness(request.param, module_ros_domain)
     yield h
     h.close()
 

@@ -19,18 +19,15 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 import yaml
 
 from bringup_scripts import bag
-from bringup_scripts.launcher import domains
 
-sys.path.insert(0, str(Path(__file__).parent))
-from test_replay_e2e import START_TIMEOUT, Listener, Proc, child_env, replay_argv  # noqa: E402
+from support.listener import Listener
+from support.processes import START_TIMEOUT, Proc, child_env, replay_argv
 
-DOMAIN = domains.claim(1)
 
 PUBLISHER = r'''
 import sys, time
@@ -65,13 +62,13 @@ rclpy.try_shutdown()
 
 
 @pytest.fixture
-def procs(tmp_path):
+def procs(tmp_path, module_ros_domain):
     started = []
     script = tmp_path / 'publisher.py'
     script.write_text(PUBLISHER)
 
     def start(name, argv, stdin=None):
-        p = Proc(tmp_path, name, argv, DOMAIN, stdin=stdin)
+        p = Proc(tmp_path, name, argv, module_ros_domain, stdin=stdin)
         started.append(p)
         return p
 
@@ -113,7 +110,7 @@ def rosbags_counts(path):
 
 
 @pytest.mark.slow
-def test_record_all_picks_up_late_topics_info_and_replay(tmp_path, procs):
+def test_record_all_picks_up_late_topics_info_and_replay(tmp_path, procs, module_ros_domain):
     out = tmp_path / 'all'
     rec = procs('record', record_argv('--output', out, '--all', '--no-fsync'))
     wait_output(rec, 'recording')
@@ -146,7 +143,7 @@ def test_record_all_picks_up_late_topics_info_and_replay(tmp_path, procs):
 
     # Replay into a fresh listener: the same counts.
     from std_msgs.msg import Float64, String
-    lst = Listener(DOMAIN)
+    lst = Listener(module_ros_domain)
     try:
         lst.subscribe('/early', String)
         lst.subscribe('/late/values', Float64)
@@ -205,19 +202,19 @@ def test_max_bag_size_splits_and_reads_back_whole(tmp_path, procs):
     assert all(f.stat().st_size < 4000 + 2000 + 4096 for f in files[:-1])   # a chunk past the limit at most
 
 
-def test_max_duration_stops_by_itself(tmp_path):
+def test_max_duration_stops_by_itself(tmp_path, module_ros_domain):
     out = tmp_path / 'short'
     start = time.monotonic()
     proc = subprocess.run(record_argv('--output', out, '--all', '--max-duration', 1, '--no-fsync'),
-                          env=child_env(DOMAIN), capture_output=True, text=True, timeout=START_TIMEOUT)
+                          env=child_env(module_ros_domain), capture_output=True, text=True, timeout=START_TIMEOUT)
     assert proc.returncode == 0, proc.stderr
     assert time.monotonic() - start >= 1.0
     assert (out / 'metadata.yaml').is_file()
 
 
-def test_nothing_to_record_is_a_usage_error(tmp_path):
-    proc = subprocess.run(record_argv('--output', tmp_path / 'x'), env=child_env(DOMAIN), capture_output=True,
-                          text=True, timeout=START_TIMEOUT)
+def test_nothing_to_record_is_a_usage_error(tmp_path, module_ros_domain):
+    proc = subprocess.run(record_argv('--output', tmp_path / 'x'), env=child_env(module_ros_domain),
+                          capture_output=True, text=True, timeout=START_TIMEOUT)
     assert proc.returncode == 2 and 'nothing to record' in proc.stderr
     assert not (tmp_path / 'x').exists()
 

@@ -13,17 +13,14 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 import yaml
-from bringup_scripts.launcher import domains
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))  # test/probe.py
+from support import fault_publisher
 
-ROOT = Path(__file__).resolve().parents[1]
-PUBLISHER = ROOT / 'test' / 'fault_publisher.py'
-DOMAIN_ID = domains.claim()
+PUBLISHER = fault_publisher.__file__
+DOMAIN_ID = None   # the module's ROS domain: set by module_domain when the module's first test runs
 RUN_RECORD = 'sm_speed_supervisor.run'
 NS = '/faults'
 FAST, SLOW, UNHEARD = f'{NS}/fault_js', f'{NS}/slow', f'{NS}/unheard'
@@ -38,6 +35,14 @@ def env():
     e.pop('ROS_LOCALHOST_ONLY', None)
     e.setdefault('AMENT_PREFIX_PATH', sys.prefix)
     return e
+
+
+@pytest.fixture(scope='module', autouse=True)
+def module_domain(module_ros_domain):
+    global DOMAIN_ID
+    DOMAIN_ID = module_ros_domain
+    yield
+    DOMAIN_ID = None
 
 
 class Proc:
@@ -260,7 +265,7 @@ def test_sigkill_loses_only_what_was_not_yet_flushed(tmp_path, procs):
              f'{KILL_AFTER} messages flushed to {mcap_file}', progress=lambda: len(on_disk), poll=0.1)
     # A probe on the fast topic, matched after the recorder (the publisher started for the recorder alone): it
     # tells when the publisher has sent past the kill.
-    from probe import Probe
+    from support.probe import Probe
     probe = Probe(DOMAIN_ID, name='sigkill_probe')
     try:
         heard = probe.sub(FAST)

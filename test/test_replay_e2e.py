@@ -13,79 +13,22 @@ ROS_DOMAIN_IDs of this file's own, localhost-only discovery. Every wait is bound
 """
 
 import dataclasses
-import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
 from bringup_scripts import bag
-from bringup_scripts.launcher import domains
+from support.listener import Listener
+from support.processes import START_TIMEOUT, Proc, child_env, replay_argv
 
-DOMAIN_GRAPH = domains.claim(4)
-DOMAIN_REGRESSION = DOMAIN_GRAPH + 1
-DOMAIN_EXTERNAL = DOMAIN_GRAPH + 2
-DOMAIN_OPTIONS = DOMAIN_GRAPH + 3
 NS = 1_000_000_000
 T0_NS = 1000 * NS          # bag time of the synthetic bags' first message
-START_TIMEOUT = 60.0       # process start-up under load
 
 
 # ------------------------------------------------------------------------------- helpers ------
-
-def child_env(domain):
-    env = dict(os.environ)
-    env['ROS_DOMAIN_ID'] = str(domain)
-    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    env.pop('ROS_LOCALHOST_ONLY', None)
-    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    env['PYTHONUNBUFFERED'] = '1'
-    return env
-
-
-class Proc:
-    """A process of this test; stderr (and stdout) to a file, killed at teardown if still alive."""
-
-    def __init__(self, tmp_path, name, argv, domain, stdin=None):
-        self.log_path = tmp_path / f'{name}-{time.monotonic_ns()}.log'
-        self._log = open(self.log_path, 'w')
-        self.proc = subprocess.Popen(argv, env=child_env(domain), stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.PIPE if stdin == 'pipe' else subprocess.DEVNULL)
-
-    @property
-    def output(self):
-        return self.log_path.read_text()
-
-    def write(self, data: bytes):
-        self.proc.stdin.write(data)
-        self.proc.stdin.flush()
-
-    def wait(self, timeout=START_TIMEOUT):
-        try:
-            return self.proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.kill()
-            pytest.fail(f'process did not exit within {timeout} s:\n{self.output}')
-
-    def stop(self, sig=signal.SIGINT, timeout=20.0):
-        if self.proc.poll() is None:
-            self.proc.send_signal(sig)
-        return self.wait(timeout)
-
-    def kill(self):
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait(10)
-        if self.proc.stdin:
-            try:
-                self.proc.stdin.close()
-            except OSError:
-                pass
-        self._log.close()
-
 
 @pytest.fixture
 def procs(tmp_path):
@@ -98,94 +41,6 @@ def procs(tmp_path):
     yield start
     for p in started:
         p.kill()
-
-
-def replay_argv(*args):
-    return [sys.executable, '-m', 'bringup_scripts.tools.replay', *[str(a) for a in args]]
-
-
-class Listener:
-    """In-test node in a private Context: subscribes, counts matched publishers, keeps messages."""
-
-    def __init__(self, domain, use_sim_time=False):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.parameter import Parameter
-
-        os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        overrides = [Parameter('use_sim_time', Parameter.Type.BOOL, True)] if use_sim_time else []
-        self.node = rclpy.create_node('replay_listener', context=self.context, parameter_overrides=overrides)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.messages = {}     # topic -> [msg]
-        self.now_at = {}       # topic -> [node clock ns when each message arrived]
-        self.sent_at = {}      # topic -> [the publisher's source timestamp, ns (its wall clock when it published)]
-        self.matched = {}
-
-    def subscribe(self, topic, msg_type, qos=None, then=None):
-        from rclpy.event_handler import SubscriptionEventCallbacks
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-        qos = qos or QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
-                                durability=DurabilityPolicy.VOLATILE)
-        self.messages[topic], self.now_at[topic], self.sent_at[topic] = [], [], []
-        self.matched[topic] = 0
-
-        def on_message(msg, info):
-            self.messages[topic].append(msg)
-            self.sent_at[topic].append(info['source_timestamp'])
-            self.now_at[topic].append(self.node.get_clock().now().nanoseconds)
-            if then is not None:
-                then(msg)
-
-        def on_matched(status):
-            self.matched[topic] = status.current_count
-        self.node.create_subscription(msg_type, topic, on_message, qos,
-                                      event_callbacks=SubscriptionEventCallbacks(matched=on_matched))
-
-    def received(self):
-        """How many messages arrived so far, on every topic: the progress the waits follow."""
-        return sum(len(m) for m in self.messages.values())
-
-    def spin_until(self, predicate, timeout, what, proc=None):
-        """Spin until ``predicate()``; fail after ``timeout`` s WITHOUT PROGRESS (no message arrived), so a
-        slow but advancing run (e.g. thousands of replies on a loaded machine) is never cut off by a total."""
-        seen = self.received()
-        deadline = time.monotonic() + timeout
-        while not predicate():
-            if self.received() != seen:
-                seen, deadline = self.received(), time.monotonic() + timeout
-            elif time.monotonic() > deadline:
-                extra = f'\nprocess output:\n{proc.output}' if proc is not None else ''
-                pytest.fail(f'no progress for {timeout} s waiting for {what} ({self.received()} messages){extra}')
-            self.executor.spin_once(timeout_sec=0.02)
-
-    def spin_for(self, seconds):
-        deadline = time.monotonic() + seconds
-        while time.monotonic() < deadline:
-            self.executor.spin_once(timeout_sec=0.02)
-
-    def spin_until_quiet(self, quiet=0.5):
-        """Spin until no message has arrived for ``quiet`` s: what is in flight is taken. (sm_replay waits for
-        reliable readers' acknowledgements before it exits, so their messages are already here; the quiet
-        period restarts with every arrival, it never cuts a delivery short.)"""
-        seen, until = self.received(), time.monotonic() + quiet
-        while time.monotonic() < until:
-            self.executor.spin_once(timeout_sec=0.02)
-            if self.received() != seen:
-                seen, until = self.received(), time.monotonic() + quiet
-
-    def spin_until_exit(self, proc, timeout=START_TIMEOUT):
-        self.spin_until(lambda: proc.proc.poll() is not None, timeout, 'sm_replay to finish', proc)
-        self.spin_until_quiet()
-        return proc.proc.returncode
-
-    def close(self):
-        import rclpy
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.try_shutdown(context=self.context)
 
 
 @pytest.fixture
@@ -225,13 +80,13 @@ def texts(listener, topic):
 # ------------------------------------------------------------------ regression replay -------
 
 @pytest.fixture(scope='module')
-def recorded_run(tmp_path_factory):
+def recorded_run(tmp_path_factory, module_ros_domain):
     """A lock-step regular case 4 run (path shortened to lambda_end = 2 rad, ~2200 samples)."""
     from bringup_scripts.experiments.graph import run_graph
     from bringup_scripts.experiments.scenarios import paper_case
     out = tmp_path_factory.mktemp('replay-graph')
     config = dataclasses.replace(paper_case('regular', 4), lambda_end=2.0)
-    _trace, extra = run_graph(config, str(out), domain_id=DOMAIN_GRAPH)
+    _trace, extra = run_graph(config, str(out), domain_id=module_ros_domain)
     return Path(extra['bag'])
 
 
@@ -247,7 +102,7 @@ def supervisor_params(bag_dir, tmp_path, **changes):
     return path, config
 
 
-def replay_into_fresh_supervisor(bag_dir, tmp_path, procs, listener_factory, **changes):
+def replay_into_fresh_supervisor(bag_dir, tmp_path, procs, listener_factory, domain, **changes):
     """path_speed of a new supervisor process fed the bag's q_dot_d / q_dot_ds by sm_replay.
 
     The test is part of the lock-step loop: it answers each path_speed on /replay_ack, and sm_replay
@@ -256,16 +111,16 @@ def replay_into_fresh_supervisor(bag_dir, tmp_path, procs, listener_factory, **c
     """
     from std_msgs.msg import Empty, Float64
     params, _ = supervisor_params(bag_dir, tmp_path, **changes)
-    lst = listener_factory(DOMAIN_REGRESSION)
+    lst = listener_factory(domain)
     ack = lst.node.create_publisher(Empty, '/replay_ack', 1000)
     lst.subscribe('/path_speed', Float64, then=lambda _msg: ack.publish(Empty()))
     sup = procs('supervisor', [sys.executable, '-m', 'sm_speed_supervisor.node', '--ros-args',
-                               '--params-file', str(params)], DOMAIN_REGRESSION)
+                               '--params-file', str(params)], domain)
     lst.spin_until(lambda: lst.matched['/path_speed'] >= 1, START_TIMEOUT, 'the supervisor\'s path_speed', sup)
     rep = procs('replay', replay_argv(bag_dir, '--topics', '/joint_speed_desired', '/joint_speed_saturated',
                                       '--order', 'publish', '--wait-for-subscribers', 1,
                                       '--wait-reply', '/joint_speed_saturated:/replay_ack',
-                                      '--rate', 1000, '--timeout', 60), DOMAIN_REGRESSION)
+                                      '--rate', 1000, '--timeout', 60), domain)
     code = lst.spin_until_exit(rep)
     assert code == 0, rep.output
     assert sup.proc.poll() is None, f'the supervisor died:\n{sup.output}'
@@ -275,20 +130,22 @@ def replay_into_fresh_supervisor(bag_dir, tmp_path, procs, listener_factory, **c
     return values, rep.output
 
 
-def test_replay_into_fresh_supervisor_reproduces_path_speed_exactly(recorded_run, tmp_path, procs, listener_factory):
+def test_replay_into_fresh_supervisor_reproduces_path_speed_exactly(recorded_run, tmp_path, procs, listener_factory,
+                                                                   ros_domain):
     recorded = [m.data for _, _, m in bag.read_bag(recorded_run, ['/path_speed'])['/path_speed']]
     pairs = len(bag.read_bag(recorded_run, ['/joint_speed_saturated'])['/joint_speed_saturated'])
     assert len(recorded) == pairs > 2000
     assert min(recorded) < 0.5 * max(recorded), 'the run never slowed down: nothing to check'
 
-    replayed, output = replay_into_fresh_supervisor(recorded_run, tmp_path, procs, listener_factory)
+    replayed, output = replay_into_fresh_supervisor(recorded_run, tmp_path, procs, listener_factory, ros_domain)
     assert f'/joint_speed_saturated: {pairs}' in output
     assert len(replayed) == len(recorded)
     assert replayed == recorded   # exact: same inputs, same core, lock-step
 
     # The check can fail: new supervisor parameters give another path speed from the same data.
     _, config = supervisor_params(recorded_run, tmp_path)
-    other, _ = replay_into_fresh_supervisor(recorded_run, tmp_path, procs, listener_factory, a_f=2.0 * config.a_f)
+    other, _ = replay_into_fresh_supervisor(recorded_run, tmp_path, procs, listener_factory, ros_domain,
+                                      a_f=2.0 * config.a_f)
     assert len(other) == len(recorded)
     assert other != recorded
 
@@ -337,18 +194,18 @@ def rosbags_bag(path, unknown_type=False):
 
 
 @pytest.mark.parametrize('as_file', [False, True], ids=['directory', 'bare-mcap'])
-def test_bag_written_by_rosbags_replays_with_its_qos(tmp_path, procs, listener_factory, as_file):
+def test_bag_written_by_rosbags_replays_with_its_qos(tmp_path, procs, listener_factory, as_file, ros_domain):
     from geometry_msgs.msg import PointStamped
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import String
 
     bag_dir = rosbags_bag(tmp_path / 'external')
     target = next(bag_dir.glob('*.mcap')) if as_file else bag_dir
-    lst = listener_factory(DOMAIN_EXTERNAL)
+    lst = listener_factory(ros_domain)
     lst.subscribe('/chatter', String)
     lst.subscribe('/points', PointStamped, QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT,
                                                       durability=DurabilityPolicy.VOLATILE))
-    rep = procs('replay', replay_argv(target, '--wait-for-subscribers', 1), DOMAIN_EXTERNAL)
+    rep = procs('replay', replay_argv(target, '--wait-for-subscribers', 1), ros_domain)
     lst.spin_until(lambda: lst.node.count_publishers('/points') >= 1, START_TIMEOUT, 'sm_replay\'s publishers', rep)
     offered = {t: lst.node.get_publishers_info_by_topic(t)[0].qos_profile for t in ('/chatter', '/points')}
     assert lst.spin_until_exit(rep) == 0, rep.output
@@ -365,12 +222,12 @@ def test_bag_written_by_rosbags_replays_with_its_qos(tmp_path, procs, listener_f
     assert offered['/points'].durability == DurabilityPolicy.VOLATILE
 
 
-def test_qos_override_and_unknown_type_error(tmp_path, procs, listener_factory):
+def test_qos_override_and_unknown_type_error(tmp_path, procs, listener_factory, ros_domain):
     from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
     from std_msgs.msg import String
 
     bag_dir = rosbags_bag(tmp_path / 'external', unknown_type=True)
-    bad = subprocess.run(replay_argv(bag_dir), env=child_env(DOMAIN_EXTERNAL), capture_output=True, text=True,
+    bad = subprocess.run(replay_argv(bag_dir), env=child_env(ros_domain), capture_output=True, text=True,
                          timeout=START_TIMEOUT)
     assert bad.returncode == 2
     assert 'Traceback' not in bad.stderr
@@ -378,11 +235,11 @@ def test_qos_override_and_unknown_type_error(tmp_path, procs, listener_factory):
     assert len(lines) == 1 and lines[0].startswith('sm_replay: error:'), bad.stderr
     assert '/custom (no_such_msgs/msg/Thing)' in lines[0] and '/chatter' not in lines[0]
 
-    lst = listener_factory(DOMAIN_EXTERNAL)
+    lst = listener_factory(ros_domain)
     lst.subscribe('/chatter', String)
     rep = procs('replay', replay_argv(bag_dir, '--exclude', '/custom', '--topics', '/chatter', '/custom',
                                       '--qos-durability', 'volatile', '--qos-reliability', 'reliable',
-                                      '--wait-for-subscribers', 1), DOMAIN_EXTERNAL)
+                                      '--wait-for-subscribers', 1), ros_domain)
     lst.spin_until(lambda: lst.node.count_publishers('/chatter') >= 1, START_TIMEOUT, 'the publisher', rep)
     info = lst.node.get_publishers_info_by_topic('/chatter')[0].qos_profile
     assert lst.spin_until_exit(rep) == 0, rep.output
@@ -392,39 +249,39 @@ def test_qos_override_and_unknown_type_error(tmp_path, procs, listener_factory):
 
 # --------------------------------------------------------------------------- options -------
 
-def test_topics_exclude_and_remap(tmp_path, procs, listener_factory):
+def test_topics_exclude_and_remap(tmp_path, procs, listener_factory, ros_domain):
     from std_msgs.msg import String
 
     bag_dir = string_bag(tmp_path / 'abc', topics=('/a', '/b', '/c', '/d'), n=10, period_ns=10_000_000)
-    lst = listener_factory(DOMAIN_OPTIONS)
+    lst = listener_factory(ros_domain)
     for topic in ('/a', '/b', '/c', '/d', '/renamed'):
         lst.subscribe(topic, String)
     # --topics picks a, b, c; the regex drops b and c... except that the exact name /c is remapped? No:
     # excluded topics are not replayed under any name. /a goes out as /renamed.
     rep = procs('replay', replay_argv(bag_dir, '--topics', 'a', '/b', '/c', '--exclude', '/[bc]',
-                                      '--remap', 'a:=renamed', '--wait-for-subscribers', 1), DOMAIN_OPTIONS)
+                                      '--remap', 'a:=renamed', '--wait-for-subscribers', 1), ros_domain)
     assert lst.spin_until_exit(rep) == 0, rep.output
     assert texts(lst, '/renamed') == [f'/a {i}' for i in range(10)]
     assert texts(lst, '/a') == texts(lst, '/b') == texts(lst, '/c') == texts(lst, '/d') == []
 
     # --exclude by exact name (no regex meaning needed), all others replayed.
-    rep = procs('replay', replay_argv(bag_dir, '--exclude', 'd', '--wait-for-subscribers', 1), DOMAIN_OPTIONS)
+    rep = procs('replay', replay_argv(bag_dir, '--exclude', 'd', '--wait-for-subscribers', 1), ros_domain)
     assert lst.spin_until_exit(rep) == 0, rep.output
     for topic in ('/a', '/b', '/c'):
         assert texts(lst, topic) == [f'{topic} {i}' for i in range(10)]
     assert texts(lst, '/d') == []
 
 
-def test_clock_drives_a_sim_time_node(tmp_path, procs, listener_factory):
+def test_clock_drives_a_sim_time_node(tmp_path, procs, listener_factory, ros_domain):
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
 
     bag_dir = string_bag(tmp_path / 'timed', topics=('/a',), n=15, period_ns=100_000_000)
-    lst = listener_factory(DOMAIN_OPTIONS, use_sim_time=True)
+    lst = listener_factory(ros_domain, use_sim_time=True)
     lst.subscribe('/a', String)
     lst.subscribe('/clock', Clock)
     assert lst.node.get_clock().now().nanoseconds == 0   # sim time, no /clock yet
-    rep = procs('replay', replay_argv(bag_dir, '--clock', 100, '--wait-for-subscribers', 1), DOMAIN_OPTIONS)
+    rep = procs('replay', replay_argv(bag_dir, '--clock', 100, '--wait-for-subscribers', 1), ros_domain)
     assert lst.spin_until_exit(rep) == 0, rep.output
     assert texts(lst, '/a') == [f'/a {i}' for i in range(15)]
     now = lst.now_at['/a']
@@ -443,17 +300,17 @@ def test_clock_drives_a_sim_time_node(tmp_path, procs, listener_factory):
     assert between and all(T0_NS < t < end for t in between), stamps
 
 
-def test_rate_scales_the_wall_time(tmp_path, procs, listener_factory):
+def test_rate_scales_the_wall_time(tmp_path, procs, listener_factory, ros_domain):
     from std_msgs.msg import String
 
     bag_dir = string_bag(tmp_path / 'timed', topics=('/a',), n=21, period_ns=100_000_000)   # 2 s of bag
-    lst = listener_factory(DOMAIN_OPTIONS)
+    lst = listener_factory(ros_domain)
     lst.subscribe('/a', String)
     spans, gaps = {}, {}
     for rate in (4.0, 1.0):
         lst.sent_at['/a'].clear()
         lst.messages['/a'].clear()
-        rep = procs('replay', replay_argv(bag_dir, '--rate', rate, '--wait-for-subscribers', 1), DOMAIN_OPTIONS)
+        rep = procs('replay', replay_argv(bag_dir, '--rate', rate, '--wait-for-subscribers', 1), ros_domain)
         assert lst.spin_until_exit(rep) == 0, rep.output
         assert len(lst.messages['/a']) == 21
         # Judged by the publisher's own clock (each message's source timestamp), not by arrival here: the
@@ -468,13 +325,13 @@ def test_rate_scales_the_wall_time(tmp_path, procs, listener_factory):
     assert gaps[4.0] < 0.5 * gaps[1.0], gaps
 
 
-def test_loop_repeats_until_sigint(tmp_path, procs, listener_factory):
+def test_loop_repeats_until_sigint(tmp_path, procs, listener_factory, ros_domain):
     from std_msgs.msg import String
 
     bag_dir = string_bag(tmp_path / 'loop', topics=('/a',), n=5, period_ns=20_000_000)
-    lst = listener_factory(DOMAIN_OPTIONS)
+    lst = listener_factory(ros_domain)
     lst.subscribe('/a', String)
-    rep = procs('replay', replay_argv(bag_dir, '--loop', '--rate', 2, '--wait-for-subscribers', 1), DOMAIN_OPTIONS)
+    rep = procs('replay', replay_argv(bag_dir, '--loop', '--rate', 2, '--wait-for-subscribers', 1), ros_domain)
     lst.spin_until(lambda: len(lst.messages['/a']) >= 17, START_TIMEOUT, 'three passes of the bag', rep)
     assert rep.stop(signal.SIGINT) == 0, rep.output
     got = texts(lst, '/a')
@@ -482,29 +339,29 @@ def test_loop_repeats_until_sigint(tmp_path, procs, listener_factory):
     assert 'stopped' in rep.output and 'passes' in rep.output
 
 
-def test_start_offset_skips_the_beginning(tmp_path, procs, listener_factory):
+def test_start_offset_skips_the_beginning(tmp_path, procs, listener_factory, ros_domain):
     from std_msgs.msg import String
 
     bag_dir = string_bag(tmp_path / 'offset', topics=('/a', '/b'), n=20, period_ns=100_000_000)
-    lst = listener_factory(DOMAIN_OPTIONS)
+    lst = listener_factory(ros_domain)
     lst.subscribe('/a', String)
     lst.subscribe('/b', String)
     rep = procs('replay', replay_argv(bag_dir, '--start-offset', 1.5, '--rate', 5, '--wait-for-subscribers', 1,
                                       '--wait-acked'),
-                DOMAIN_OPTIONS)
+                ros_domain)
     assert lst.spin_until_exit(rep) == 0, rep.output
     assert texts(lst, '/a') == [f'/a {i}' for i in range(15, 20)]
     assert texts(lst, '/b') == [f'/b {i}' for i in range(15, 20)]
 
 
-def test_start_paused_step_and_resume_from_a_pipe(tmp_path, procs, listener_factory):
+def test_start_paused_step_and_resume_from_a_pipe(tmp_path, procs, listener_factory, ros_domain):
     from std_msgs.msg import String
 
     bag_dir = string_bag(tmp_path / 'paused', topics=('/a',), n=8, period_ns=10_000_000)
-    lst = listener_factory(DOMAIN_OPTIONS)
+    lst = listener_factory(ros_domain)
     lst.subscribe('/a', String)
     rep = procs('replay', replay_argv(bag_dir, '--start-paused', '--control', 'stdin', '--wait-for-subscribers', 1),
-                DOMAIN_OPTIONS, stdin='pipe')
+                ros_domain, stdin='pipe')
     lst.spin_until(lambda: lst.matched['/a'] >= 1, START_TIMEOUT, 'sm_replay\'s publisher', rep)
     lst.spin_for(1.0)                                     # (an absence: the longer, the stricter)
     assert texts(lst, '/a') == []                         # paused: nothing goes out
@@ -520,13 +377,13 @@ def test_start_paused_step_and_resume_from_a_pipe(tmp_path, procs, listener_fact
 
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
-def test_signal_stops_cleanly(tmp_path, procs, listener_factory, sig):
+def test_signal_stops_cleanly(tmp_path, procs, listener_factory, sig, ros_domain):
     from std_msgs.msg import String
 
     bag_dir = string_bag(tmp_path / 'long', topics=('/a',), n=200, period_ns=50_000_000)   # 10 s
-    lst = listener_factory(DOMAIN_OPTIONS)
+    lst = listener_factory(ros_domain)
     lst.subscribe('/a', String)
-    rep = procs('replay', replay_argv(bag_dir, '--wait-for-subscribers', 1), DOMAIN_OPTIONS)
+    rep = procs('replay', replay_argv(bag_dir, '--wait-for-subscribers', 1), ros_domain)
     lst.spin_until(lambda: len(lst.messages['/a']) >= 5, START_TIMEOUT, 'the first messages', rep)
     assert rep.stop(sig) == 0, rep.output
     lst.spin_until_quiet()
@@ -537,7 +394,13 @@ def test_signal_stops_cleanly(tmp_path, procs, listener_factory, sig):
     assert f'published {len(got)} messages' in rep.output
 
 
-def one_line_error(argv, domain=DOMAIN_OPTIONS, code=2):
+@pytest.fixture
+def one_line_error(ros_domain):
+    """check(argv, code=2): sm_replay ARGV exits ``code`` with one ``error:`` line, which it returns."""
+    return lambda argv, code=2: one_line_error_on(ros_domain, argv, code)
+
+
+def one_line_error_on(domain, argv, code):
     proc = subprocess.run(replay_argv(*argv), env=child_env(domain), capture_output=True, text=True,
                           timeout=START_TIMEOUT, stdin=subprocess.DEVNULL)
     assert proc.returncode == code, proc.stderr
@@ -547,7 +410,7 @@ def one_line_error(argv, domain=DOMAIN_OPTIONS, code=2):
     return lines[-1]
 
 
-def test_bad_inputs_give_one_line_errors(tmp_path):
+def test_bad_inputs_give_one_line_errors(tmp_path, one_line_error):
     bag_dir = string_bag(tmp_path / 'good', topics=('/a',), n=3)
     mcap_file = next(bag_dir.glob('*.mcap'))
     text_file = tmp_path / 'notes.mcap'

@@ -1,8 +1,5 @@
 """The supervisor node alone beside a controller of this test's own: 7 joints, other names, remapped topics."""
 
-import os
-import sys
-
 import numpy as np
 import pytest
 import rclpy
@@ -12,12 +9,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from sm_speed_supervisor import ros_io
+from support.processes import start_processes, supervisor_argv
+from support.waits import matched, spin_until
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from dropin_helpers import matched, spin_until, start_processes, supervisor_argv  # noqa: E402
-from bringup_scripts.launcher import domains
-
-DOMAIN_ID = domains.claim()
 NAMES = [f'arm/j{i}' for i in range(7)]
 LIMIT = np.array([1.0, 1.0, 0.8, 1.2, 2.0, 2.0, 2.5])
 LAMBDA_DOT_D = 4.0
@@ -26,8 +20,8 @@ A_F = 20.0
 
 
 @pytest.fixture(scope='module')
-def supervisor_process(tmp_path_factory):
-    group = start_processes(tmp_path_factory.mktemp('dropin'), DOMAIN_ID)
+def supervisor_process(tmp_path_factory, module_ros_domain):
+    group = start_processes(tmp_path_factory.mktemp('dropin'), module_ros_domain)
     proc = group.start('sm_speed_supervisor', supervisor_argv(
         '/robot7', ['joint_speed_desired:=qd_cmd', 'joint_speed_saturated:=qd_limited', 'path_speed:=speed'],
         params={'sample_time': TS, 'a_f': A_F, 'lambda_dot_d': LAMBDA_DOT_D}))
@@ -38,9 +32,9 @@ def supervisor_process(tmp_path_factory):
 class ToyController:
     """q_dot_d = lambda_dot * tangent, directionality-preserving saturation, one sample per answer."""
 
-    def __init__(self):
+    def __init__(self, domain_id):
         self.context = Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.node = rclpy.create_node('toy_controller', namespace='/robot7', context=self.context)
         self.pub_d = self.node.create_publisher(JointState, 'qd_cmd', ros_io.STREAM_QOS)
         self.pub_s = self.node.create_publisher(JointState, 'qd_limited', ros_io.STREAM_QOS)
@@ -77,8 +71,8 @@ class ToyController:
         rclpy.shutdown(context=self.context)
 
 
-def test_slows_when_a_joint_saturates_and_returns_when_none_does(supervisor_process):
-    toy = ToyController()
+def test_slows_when_a_joint_saturates_and_returns_when_none_does(supervisor_process, module_ros_domain):
+    toy = ToyController(module_ros_domain)
     try:
         toy.wait_until(matched([toy.pub_d, toy.pub_s], [toy.sub]), timeout=60.0)
         # Joint 3 (limit 0.8) would need 4 * 0.5 = 2 rad/s at lambda_dot_d: the path must slow to 1.6.

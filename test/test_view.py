@@ -14,12 +14,10 @@ import rclpy
 from rclpy.node import Node
 from std_msgs.msg import Float64
 
-from bringup_scripts.launcher import domains
 from bringup_scripts.launcher.process import graph_environment
 from bringup_scripts.views import layouts
 from sm_speed_supervisor import ros_io
 
-DOMAIN_ID = domains.claim()
 LAYOUT_DIR = os.path.join(os.path.dirname(__file__), '..', 'src', 'bringup_scripts', 'layouts')
 
 
@@ -30,9 +28,9 @@ def free_port():
 
 
 class Publisher:
-    def __init__(self):
+    def __init__(self, domain_id):
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=DOMAIN_ID)
+        rclpy.init(context=self.context, domain_id=domain_id)
         self.node = Node('path_speed_source', context=self.context)
         self.pub = self.node.create_publisher(Float64, 'path_speed', ros_io.STREAM_QOS)
 
@@ -42,16 +40,16 @@ class Publisher:
 
 
 @pytest.fixture
-def viewer(tmp_path, monkeypatch):
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(DOMAIN_ID))
+def viewer(tmp_path, monkeypatch, ros_domain):
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(ros_domain))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     port = free_port()
     log_path = tmp_path / 'sm_view.log'
     log = open(log_path, 'w')
     proc = subprocess.Popen([sys.executable, '-m', 'bringup_scripts.tools.view', '--port', str(port),
-                             '--topic', 'path_speed'], env=graph_environment(DOMAIN_ID), stdout=log,
+                             '--topic', 'path_speed'], env=graph_environment(ros_domain), stdout=log,
                             stderr=subprocess.STDOUT)
-    publisher = Publisher()
+    publisher = Publisher(ros_domain)
     try:
         yield port, publisher, proc, log_path
     finally:
@@ -107,13 +105,13 @@ def test_a_websocket_client_receives_live_path_speeds(viewer):
     assert set(received) <= set(sent) and received == sorted(received)
 
 
-def test_busy_port_is_one_line_exit_2(tmp_path):
+def test_busy_port_is_one_line_exit_2(tmp_path, ros_domain):
     with socket.socket() as s:
         s.bind(('127.0.0.1', 0))
         s.listen()
         port = s.getsockname()[1]
         proc = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.view', '--port', str(port)],
-                              env=graph_environment(DOMAIN_ID), capture_output=True, text=True, timeout=60)
+                              env=graph_environment(ros_domain), capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith('sm_view: error:'), proc.stderr

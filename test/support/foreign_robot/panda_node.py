@@ -8,16 +8,14 @@ Lock-step with the supervisor, one sample at a time: publish q_dot_d and q_dot_d
 Sample 0 uses lambda_dot = 0. Then it writes every sample to ``--out`` (.npz) and exits 0; if the
 supervisor stops answering it exits 1.
 
-    panda_node.py --out FILE.npz [--sample-time TS] [--answer-timeout S] [--ros-args -r __ns:=/panda ...]
+    python -m support.foreign_robot.panda_node --out FILE.npz [--sample-time TS] [--answer-timeout S]
+        [--ros-args -r __ns:=/panda ...]
 """
 
 import argparse
-import os
 import sys
 
 import numpy as np
-
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # test/: dropin_helpers
 
 
 def parse(argv):
@@ -41,9 +39,9 @@ def main(argv=None):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
 
-    from dropin_helpers import START_TIMEOUT, matched, spin_until
-    from panda_core import JOINT_NAMES, PandaController, stack
     from sm_speed_supervisor import ros_io
+    from support.foreign_robot.panda_core import JOINT_NAMES, PandaController, stack
+    from support.waits import START_TIMEOUT, matched, spin_until
 
     controller = PandaController(args.sample_time)
     rclpy.init(args=argv)

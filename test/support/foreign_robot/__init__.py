@@ -1,0 +1,1 @@
+"""The foreign-robot test's Panda controller: its numpy core and its node process."""
