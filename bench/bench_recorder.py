@@ -8,7 +8,7 @@ Shows, measured in one run on this machine:
 * table 2: the same at 8000 messages/s (the graph at 1 kHz: 8 recorded topics) with a flush every
   P seconds: CPU us per message including flushes, CPU per flush, and the fdatasync the flush
   requests (wall time in the background thread, median and max);
-* table 3: the ``sm_record`` process recording ``test/fault_publisher.py --graph-sample`` (its
+* table 3: the ``sm_record`` process recording ``test/support/fault_publisher.py --graph-sample`` (its
   own process: one message on each of the graph's 8 topics per sample) at a fixed rate: the
   recorder's CPU (all its threads, ``/proc/<pid>/task/*/schedstat``, idle spinning subtracted)
   per message and per sample and as a share of one core, for the default settings and for other
@@ -35,7 +35,7 @@ sys.path.insert(0, str(HERE))
 from bench_core import table  # noqa: E402
 from bringup_scripts.launcher import domains
 
-PUBLISHER = ROOT / 'test' / 'fault_publisher.py'
+PUBLISHER = ROOT / 'test' / 'support' / 'fault_publisher.py'
 MESSAGES_PER_SAMPLE = 8
 
 

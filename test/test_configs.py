@@ -6,8 +6,10 @@ import sys
 
 import yaml
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), 'tools'))
-from write_configs import config_key, expected_files  # noqa: E402
+from support.paths import TOOLS, load_script
+
+write_configs = load_script(TOOLS / 'write_configs.py')
+config_key, expected_files = write_configs.config_key, write_configs.expected_files
 
 
 def test_shipped_configs_are_current():
@@ -31,7 +33,7 @@ def test_every_node_prints_help_with_its_parameters():
 
 def test_topic_and_parameter_tables_match_the_nodes():
     """README.md (the supervisor) and docs/nodes.md (simulator, controller) hold the generated tables."""
-    from param_tables import missing_tables
+    missing_tables = load_script(TOOLS / 'param_tables.py').missing_tables
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     assert not missing_tables(root), (f'stale tables {missing_tables(root)}: paste the output of '
                                       'tools/run python tools/param_tables.py NODE')

@@ -24,11 +24,7 @@ from bringup_scripts.launcher.process import (LaunchError, ProcessGroup, child_p
 from sm_speed_supervisor import ros_io
 from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from probe import Probe  # noqa: E402 (test/probe.py, shared with the other whole-graph tests)
-from bringup_scripts.launcher import domains
-
-DOMAIN = domains.claim(12)   # this module uses DOMAIN + 0..11
+from support.probe import Probe
 NAMES = [f'joint_{i}' for i in range(1, 7)]
 Q_OK = [0.1, -0.6, 0.4, 0.2, 0.5, -0.1]
 PY = sys.executable
@@ -95,8 +91,8 @@ def bad_vectors(field, good, last_stamp, bound):
             ('stamp_backwards', NAMES, good, last_stamp - 1)]
 
 
-def test_supervisor_rejects_bad_messages_counts_them_and_keeps_answering(launch):
-    group, probe = launch(DOMAIN)
+def test_supervisor_rejects_bad_messages_counts_them_and_keeps_answering(launch, ros_domain):
+    group, probe = launch(ros_domain)
     group.start('sm_speed_supervisor', node_cmd('sm_speed_supervisor.node', ('diagnostics_period', 0.2)))
     answers = probe.sub('path_speed', Float64)
     stamped = probe.sub('path_speed_stamped')
@@ -157,8 +153,8 @@ def test_supervisor_rejects_bad_messages_counts_them_and_keeps_answering(launch)
     assert group.procs['sm_speed_supervisor'].poll() is None
 
 
-def test_controller_rejects_bad_joint_states_and_path_speeds(launch):
-    group, probe = launch(DOMAIN + 1)
+def test_controller_rejects_bad_joint_states_and_path_speeds(launch, ros_domain):
+    group, probe = launch(ros_domain)
     group.start('kinematic_controller', node_cmd('kinematic_controller.node', ('diagnostics_period', 0.2)))
     out = probe.sub('joint_speed_saturated')
     probe.sub('joint_speed_desired')  # with path_speed: the probe is the supervisor the start handshake waits for
@@ -210,8 +206,8 @@ def test_controller_rejects_bad_joint_states_and_path_speeds(launch):
     assert group.procs['kinematic_controller'].poll() is None
 
 
-def test_simulator_rejects_bad_commands_and_keeps_stepping(launch):
-    group, probe = launch(DOMAIN + 2)
+def test_simulator_rejects_bad_commands_and_keeps_stepping(launch, ros_domain):
+    group, probe = launch(ros_domain)
     ts_ns = 1_000_000
     group.start('puma_sim', node_cmd('puma_sim.node', ('diagnostics_period', 0.2), ('start_settle_time', 0.0),
                                      ('initial_joint_positions', str(Q_OK))))
@@ -272,8 +268,8 @@ def test_simulator_rejects_bad_commands_and_keeps_stepping(launch):
     ('puma_sim.node', [('joint_names', '[a, b]')], 'joint_names must be 6 distinct'),
     ('puma_sim.node', [('command_timeout', -1.0)], 'command_timeout'),
 ])
-def test_bad_parameters_refused_at_start(module, params, expected):
-    env = graph_environment(DOMAIN + 3)
+def test_bad_parameters_refused_at_start(module, params, expected, module_ros_domain):
+    env = graph_environment(module_ros_domain)
     proc = subprocess.run(node_cmd(module, *params), capture_output=True, text=True, timeout=60, env=env)
     assert proc.returncode == 2, proc.stdout + proc.stderr
     lines = [line for line in proc.stderr.splitlines() if line.startswith('error:')]
@@ -327,8 +323,8 @@ def trailing(log, is_safe):
     return n
 
 
-def test_simulator_stops_when_its_command_goes_stale(launch):
-    group, probe = launch(DOMAIN + 4)
+def test_simulator_stops_when_its_command_goes_stale(launch, ros_domain):
+    group, probe = launch(ros_domain)
     group.start('puma_sim', node_cmd('puma_sim.node', ('mode', 'realtime'), ('sample_time', TS),
                                      ('command_timeout', TIMEOUT), ('diagnostics_period', 0.1),
                                      ('initial_joint_positions', str(Q_OK))))
@@ -355,8 +351,8 @@ def test_simulator_stops_when_its_command_goes_stale(launch):
     assert diag['message'].startswith('stale command') and diag['stale_events'] == '1'
 
 
-def test_supervisor_ramps_path_speed_to_zero_on_stale_input_and_back_through_the_filter(launch):
-    group, probe = launch(DOMAIN + 5)
+def test_supervisor_ramps_path_speed_to_zero_on_stale_input_and_back_through_the_filter(launch, ros_domain):
+    group, probe = launch(ros_domain)
     a_f, lambda_dot_d = 5.0, 2.0
     group.start('sm_speed_supervisor', node_cmd('sm_speed_supervisor.node', ('mode', 'realtime'), ('sample_time', TS),
                                                 ('a_f', a_f), ('lambda_dot_d', lambda_dot_d),
@@ -415,8 +411,9 @@ def test_supervisor_ramps_path_speed_to_zero_on_stale_input_and_back_through_the
     assert 'free-running' in probe.messages('speed supervisor', since=resume)  # reported back while pairs came
 
 
-def test_controller_ramps_lambda_dot_down_on_stale_path_speed_and_commands_zero_on_stale_joint_states(launch):
-    group, probe = launch(DOMAIN + 6)
+def test_controller_ramps_lambda_dot_down_on_stale_path_speed_and_commands_zero_on_stale_joint_states(launch,
+                                                                                                     ros_domain):
+    group, probe = launch(ros_domain)
     deceleration = 5.0   # 1/s^2: 0.05 per sample, a stop from 1 in 20 samples
     group.start('kinematic_controller', node_cmd('kinematic_controller.node', ('mode', 'realtime'),
                                                  ('sample_time', TS), ('stale_timeout', TIMEOUT),
@@ -477,9 +474,9 @@ def test_controller_ramps_lambda_dot_down_on_stale_path_speed_and_commands_zero_
                      timeout=5.0, what='controller reports stale joint_states')
 
 
-def test_controller_matches_stamped_answers_to_its_samples_and_counts_late_missing_and_unknown(launch):
+def test_controller_matches_stamped_answers_to_its_samples_and_counts_late_missing_and_unknown(launch, ros_domain):
     """Real time: the controller knows which of its samples each path_speed_stamped answer is for."""
-    group, probe = launch(DOMAIN + 11)
+    group, probe = launch(ros_domain)
     group.start('kinematic_controller', node_cmd('kinematic_controller.node', ('mode', 'realtime'),
                                                  ('realtime_trigger', 'event'), ('sample_time', TS),
                                                  ('stale_timeout', 1.0), ('diagnostics_period', 0.1)))
@@ -542,8 +539,8 @@ def realtime_graph(group, tmp_path):
 
 
 @pytest.mark.parametrize('victim', ['puma_sim', 'kinematic_controller', 'sm_speed_supervisor'])
-def test_kill_9_mid_run_the_others_hold_safe(launch, tmp_path, victim):
-    group, probe = launch(DOMAIN + 7 + ['puma_sim', 'kinematic_controller', 'sm_speed_supervisor'].index(victim))
+def test_kill_9_mid_run_the_others_hold_safe(launch, tmp_path, victim, ros_domain):
+    group, probe = launch(ros_domain)
     argv, params = realtime_graph(group, tmp_path)
     states = probe.sub('joint_states')
     speeds = probe.sub('path_speed', Float64)
@@ -644,7 +641,7 @@ while not any(past):
 
 # kill -9 in a lock-step run through bringup: a clear report, no hang, /dev/shm cleaned ----------------------
 @pytest.mark.parametrize('victim', ['puma_sim', 'sm_speed_supervisor', 'kinematic_controller'])
-def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
+def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim, ros_domain):
     from bringup_scripts.experiments.graph import run_graph
     from bringup_scripts.experiments.scenarios import paper_case
     executable = f'/lib/{victim}/{victim}'  # paper.launch.yaml starts <prefix>/lib/<pkg>/<exec>
@@ -652,7 +649,7 @@ def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
 
     def run():
         try:
-            outcome['result'] = run_graph(paper_case('singular', 4), str(tmp_path), domain_id=DOMAIN + 10)
+            outcome['result'] = run_graph(paper_case('singular', 4), str(tmp_path), domain_id=ros_domain)
         except Exception as exc:  # noqa: BLE001 - the test inspects it
             outcome['error'] = exc
 
@@ -673,7 +670,7 @@ def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim):
     # process of its own: Fast DDS keeps a peer's segment mapped in a process after its participant is
     # gone, and a segment this test process maps could not be cleaned up by the run.
     watcher = subprocess.Popen([sys.executable, '-c', CLOCK_WATCHER, str(10 * 250_000)],
-                               env=graph_environment(DOMAIN + 10))
+                               env=graph_environment(ros_domain))
     try:
         while watcher.poll() is None and thread.is_alive():
             time.sleep(0.05)

@@ -8,16 +8,13 @@ from bringup_scripts.experiments.batch import run_batch
 from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS, summarize
-from bringup_scripts.launcher import domains
-
-DOMAIN_ID = domains.claim()
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize('switching', ['paper', 'smooth'])
-def test_graph_with_acceleration_limits_equals_batch(tmp_path, switching):
+def test_graph_with_acceleration_limits_equals_batch(tmp_path, switching, ros_domain):
     config = paper_case('regular', 4).with_options(2.0, switching)
-    graph, _ = run_graph(config, str(tmp_path), domain_id=DOMAIN_ID)
+    graph, _ = run_graph(config, str(tmp_path), domain_id=ros_domain)
     batch = run_batch(config)
     assert len(graph) == len(batch) > 5000
     for name in FIELDS:

@@ -14,17 +14,14 @@ from bringup_scripts.experiments.batch import run_batch
 from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS, summarize
-from bringup_scripts.launcher import domains
-
-DOMAIN_BASE = domains.claim()
 
 
 @pytest.fixture(scope='module')
-def regular_case4(tmp_path_factory):
+def regular_case4(tmp_path_factory, module_ros_domain):
     out = tmp_path_factory.mktemp('graph')
     config = paper_case('regular', 4)
     started_ns = time.time_ns()
-    trace, extra = run_graph(config, str(out), domain_id=DOMAIN_BASE)
+    trace, extra = run_graph(config, str(out), domain_id=module_ros_domain)
     return config, trace, dict(extra, started_ns=started_ns, ended_ns=time.time_ns())
 
 
@@ -40,11 +37,11 @@ def test_graph_equals_batch_to_1e9(regular_case4):
         assert ours['rms'][key] == pytest.approx(value, abs=1e-9)
 
 
-def test_message_object_path_equals_batch_to_1e9(tmp_path):
+def test_message_object_path_equals_batch_to_1e9(tmp_path, ros_domain):
     """serialized_io false (simulator and controller on rclpy message objects): the same numbers, on a
     short stretch of the path (the serialized path runs the whole case above)."""
     config = dataclasses.replace(paper_case('regular', 4), lambda_end=0.8)
-    graph_trace, _ = run_graph(config, str(tmp_path), domain_id=DOMAIN_BASE, serialized_io=False)
+    graph_trace, _ = run_graph(config, str(tmp_path), domain_id=ros_domain, serialized_io=False)
     batch_trace = run_batch(config)
     assert len(graph_trace) == len(batch_trace) > 300
     for name in FIELDS:

@@ -1,12 +1,11 @@
 """Hostile input on a real supervisor process: no message locks it out, a second source stops the path
 gracefully, a flood does not stall its schedule, a live stale_timeout takes effect.
 
-The supervisor is a real process over DDS (bringup's ProcessGroup, on this module's own domains); a probe
+The supervisor is a real process over DDS (bringup's ProcessGroup, on each test's own domain); a probe
 node in this process plays the controller, and a second node with its own DDS participant plays the peer.
 Stamps in real time are CLOCK_MONOTONIC, the node's steady clock (as the real-time simulator's).
 """
 
-import os
 import subprocess
 import sys
 import time
@@ -15,14 +14,11 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64
 
-from bringup_scripts.launcher import domains
 from bringup_scripts.launcher.process import ProcessGroup, graph_environment
 from sm_speed_supervisor import ros_io
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from probe import Probe  # noqa: E402 (test/probe.py, shared with the other whole-graph tests)
+from support.probe import Probe
 
-DOMAIN = domains.claim(9)   # this module uses DOMAIN + 0..8
 NAMES = [f'joint_{i}' for i in range(1, 7)]
 Y2038 = 2_145_000_000 * 10**9
 TS = 0.01           # the probe's pairs come at 100 Hz
@@ -108,9 +104,9 @@ def wait_moving(probe, since_ns, what):
 
 
 @pytest.mark.parametrize('trigger', ['timer', 'event'])
-def test_realtime_a_2038_stamp_after_stale_inputs_is_rejected_and_pairs_flow_at_once(supervisor, trigger):
+def test_realtime_a_2038_stamp_after_stale_inputs_is_rejected_and_pairs_flow_at_once(supervisor, trigger, ros_domain):
     """With the opt-in clock check (stamp_window): the probe stamps with the steady clock."""
-    probe = supervisor(DOMAIN + (trigger == 'event'), **realtime(realtime_trigger=trigger, stamp_window=10.0))
+    probe = supervisor(ros_domain, **realtime(realtime_trigger=trigger, stamp_window=10.0))
     wait_moving(probe, 0, 'start')
     probe.spin_for(3 * STALE)                      # stale: the stamp order restarts
     probe.wait_until(lambda: probe.diagnostics().get('stale') == 'True', what='stale')
@@ -125,8 +121,8 @@ def test_realtime_a_2038_stamp_after_stale_inputs_is_rejected_and_pairs_flow_at_
 
 
 @pytest.mark.parametrize('window', [10.0, 0.0])
-def test_on_a_fresh_node_one_far_stamp_keeps_pairs_out_no_longer_than_the_stale_timeout(supervisor, window):
-    probe = supervisor(DOMAIN + 2 + (window == 0.0), **realtime(realtime_trigger='event', stamp_window=window))
+def test_on_a_fresh_node_one_far_stamp_keeps_pairs_out_no_longer_than_the_stale_timeout(supervisor, window, ros_domain):
+    probe = supervisor(ros_domain, **realtime(realtime_trigger='event', stamp_window=window))
     probe.inputs[0].publish(ros_io.joint_state(Y2038, NAMES, velocity=[0.1] * 6))
     probe.spin_for(0.05)
     resume = time.monotonic_ns()
@@ -139,8 +135,8 @@ def test_on_a_fresh_node_one_far_stamp_keeps_pairs_out_no_longer_than_the_stale_
         assert int(probe.diagnostics()['order_restarts']) >= 1
 
 
-def test_realtime_a_first_pair_of_another_shape_is_forgotten_after_the_stale_timeout(supervisor):
-    probe = supervisor(DOMAIN + 4, **realtime(realtime_trigger='event'))
+def test_realtime_a_first_pair_of_another_shape_is_forgotten_after_the_stale_timeout(supervisor, ros_domain):
+    probe = supervisor(ros_domain, **realtime(realtime_trigger='event'))
     probe.pair(time.monotonic_ns(), q_dot_d=[0.1], names=['x'])   # 1 joint named x: learnt first
     probe.spin_for(0.05)
     resume = time.monotonic_ns()
@@ -149,8 +145,8 @@ def test_realtime_a_first_pair_of_another_shape_is_forgotten_after_the_stale_tim
     assert took <= STALE + STALL
 
 
-def test_lockstep_a_2038_pair_stops_the_loop_no_longer_than_lockstep_stale_timeout(supervisor):
-    probe = supervisor(DOMAIN + 5, lockstep_stale_timeout=0.3)
+def test_lockstep_a_2038_pair_stops_the_loop_no_longer_than_lockstep_stale_timeout(supervisor, ros_domain):
+    probe = supervisor(ros_domain, lockstep_stale_timeout=0.3)
     k = 0
 
     def sample(stamp_ns):
@@ -171,14 +167,14 @@ def test_lockstep_a_2038_pair_stops_the_loop_no_longer_than_lockstep_stale_timeo
 
 
 @pytest.mark.parametrize('trigger', ['timer', 'event'])
-def test_a_second_publisher_is_reported_and_ramps_the_path_speed_to_zero(supervisor, trigger):
+def test_a_second_publisher_is_reported_and_ramps_the_path_speed_to_zero(supervisor, trigger, ros_domain):
     deceleration = 10.0                            # 1/s^2: 0.1 per sample
-    probe = supervisor(DOMAIN + (6 if trigger == 'timer' else 8),
+    probe = supervisor(ros_domain,
                        **realtime(realtime_trigger=trigger, max_deceleration=deceleration))
     wait_moving(probe, 0, 'start')
     probe.stream(0.5)                              # unsaturated pairs: the path speed rises towards lambda_dot_d
     joined = time.monotonic_ns()
-    peer = Peer(DOMAIN + (6 if trigger == 'timer' else 8), 'hostile_peer')
+    peer = Peer(ros_domain, 'hostile_peer')
     try:
         while probe.diagnostics().get('message') != 'multiple publishers on joint_speed_desired':
             assert time.monotonic_ns() - joined < 10e9, 'the second publisher was not reported'
@@ -214,8 +210,8 @@ def test_a_second_publisher_is_reported_and_ramps_the_path_speed_to_zero(supervi
                      timeout=5.0, what='back to normal')
 
 
-def test_a_live_stale_timeout_change_takes_effect_in_the_event_watchdog(supervisor):
-    probe = supervisor(DOMAIN + 7, **realtime(realtime_trigger='event', stale_timeout=6.0))
+def test_a_live_stale_timeout_change_takes_effect_in_the_event_watchdog(supervisor, ros_domain):
+    probe = supervisor(ros_domain, **realtime(realtime_trigger='event', stale_timeout=6.0))
     wait_moving(probe, 0, 'start')
     assert all(r.successful for r in probe.set_parameters(stale_timeout=0.1))
     probe.stream(0.3)
@@ -253,14 +249,14 @@ print('end', time.monotonic_ns(), sent, flush=True)
 
 
 @pytest.mark.parametrize('trigger', ['timer', 'event'])
-def test_a_one_second_flood_costs_freshness_never_the_schedule(supervisor, trigger):
+def test_a_one_second_flood_costs_freshness_never_the_schedule(supervisor, trigger, ros_domain):
     """Valid pairs as fast as a process can publish them for 1 s: the timer and /diagnostics keep their schedule."""
-    probe = supervisor(DOMAIN + 2 + (trigger == 'event'), **realtime(realtime_trigger=trigger, stale_timeout=0.5,
+    probe = supervisor(ros_domain, **realtime(realtime_trigger=trigger, stale_timeout=0.5,
                                                                       diagnostics_period=0.1))
     wait_moving(probe, 0, 'start')
     # The flood is the only input: in the event trigger the watchdog (stale_timeout/2) keeps publishing.
-    flood = subprocess.Popen([sys.executable, '-c', FLOOD, str(DOMAIN + 2 + (trigger == 'event')), '1.0'],
-                             stdout=subprocess.PIPE, text=True, env=graph_environment(DOMAIN + 2 + (trigger == 'event')))
+    flood = subprocess.Popen([sys.executable, '-c', FLOOD, str(ros_domain), '1.0'],
+                             stdout=subprocess.PIPE, text=True, env=graph_environment(ros_domain))
     try:
         probe.wait_until(lambda: flood.poll() is not None, timeout=30.0, what='the flood to end')
     finally:
@@ -290,12 +286,13 @@ LIMIT = 2.0   # input_limit of the tests below, rad/s
 
 
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
-def test_one_far_future_pair_is_discarded_and_counted_and_every_pair_after_the_next_is_answered(supervisor, mode):
+def test_one_far_future_pair_is_discarded_and_counted_and_every_pair_after_the_next_is_answered(supervisor, mode,
+                                                                                                ros_domain):
     """Stamps are a sample counter from 0 (k * TS): no clock of the node is asked. After one pair stamped in
     2038, ordinary pairs, pairs at input_limit and pairs with junk position/effort arrays are all answered."""
     params = realtime(realtime_trigger='event', input_limit=LIMIT) if mode == 'realtime' else dict(
         input_limit=LIMIT, lockstep_stale_timeout=30.0)   # lock-step: no gap may be what answers them
-    probe = supervisor(DOMAIN + 6 + (mode == 'realtime') * 2, **params)
+    probe = supervisor(ros_domain, **params)
     probe.sub('path_speed_stamped')
     stamp = (lambda k: k * ros_io.seconds_to_ns(TS))
     kinds = [dict(), dict(q_dot_d=(LIMIT, -LIMIT) + (0.1,) * 4), dict(junk=True)]
@@ -324,9 +321,9 @@ def test_one_far_future_pair_is_discarded_and_counted_and_every_pair_after_the_n
 
 
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
-def test_with_the_defaults_any_time_base_of_the_stamps_is_answered(supervisor, mode):
+def test_with_the_defaults_any_time_base_of_the_stamps_is_answered(supervisor, mode, ros_domain):
     """A sample counter from 0, sim time far from this node's clocks, and ROS time: all paired and answered."""
-    probe = supervisor(DOMAIN + 7, **(realtime(realtime_trigger='event') if mode == 'realtime' else {}))
+    probe = supervisor(ros_domain, **(realtime(realtime_trigger='event') if mode == 'realtime' else {}))
     probe.sub('path_speed_stamped')
     ts = ros_io.seconds_to_ns(TS)
     for origin in (0, 5_000 * 10**9 + 123, time.time_ns()):   # each base after the other: the stream jumps
@@ -344,10 +341,10 @@ def test_with_the_defaults_any_time_base_of_the_stamps_is_answered(supervisor, m
 LOCKSTEP_FLOOD_PERIOD = 0.25
 
 
-def test_a_lockstep_flood_keeps_diagnostics_within_three_periods(supervisor):
-    probe = supervisor(DOMAIN + 4, diagnostics_period=LOCKSTEP_FLOOD_PERIOD)
-    flood = subprocess.Popen([sys.executable, '-c', FLOOD, str(DOMAIN + 4), '1.0'], stdout=subprocess.PIPE, text=True,
-                             env=graph_environment(DOMAIN + 4))
+def test_a_lockstep_flood_keeps_diagnostics_within_three_periods(supervisor, ros_domain):
+    probe = supervisor(ros_domain, diagnostics_period=LOCKSTEP_FLOOD_PERIOD)
+    flood = subprocess.Popen([sys.executable, '-c', FLOOD, str(ros_domain), '1.0'], stdout=subprocess.PIPE, text=True,
+                             env=graph_environment(ros_domain))
     try:
         probe.wait_until(lambda: flood.poll() is not None, timeout=60.0, what='the flood to end')
     finally:

@@ -21,19 +21,17 @@ from bringup_scripts.bag import BagProgress
 from bringup_scripts.experiments.bag_analysis import EXIT_INCOMPLETE
 from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
-from bringup_scripts.launcher import domains
 from bringup_scripts.launcher.process import LaunchError, child_pids, cmdline
 from bringup_scripts.tools import analyze
 
-DOMAIN = domains.claim(2)
 TS_NS = 1_000_000  # regular case 4: Ts = 1 ms
 
 
 @pytest.fixture(scope='module')
-def recorded(tmp_path_factory):
+def recorded(tmp_path_factory, module_ros_domain):
     out = tmp_path_factory.mktemp('run')
     config = dataclasses.replace(paper_case('regular', 4), lambda_end=0.8)
-    trace, extra = run_graph(config, str(out), domain_id=DOMAIN)
+    trace, extra = run_graph(config, str(out), domain_id=module_ros_domain)
     assert config.sample_time == TS_NS / 1e9
     [source] = sorted(p for p in os.listdir(extra['bag']) if p.endswith('.mcap'))
     return config, trace, os.path.join(extra['bag'], source)
@@ -162,7 +160,7 @@ def test_a_missing_saturated_speed_is_the_command_the_simulator_applied(recorded
     assert '/joint_speed_saturated' not in result['incomplete_samples']['topics']
 
 
-def test_a_stopped_controller_is_aborted_by_the_progress_watchdog(tmp_path):
+def test_a_stopped_controller_is_aborted_by_the_progress_watchdog(tmp_path, ros_domain):
     """SIGSTOP the controller once the bag shows samples: the run is aborted after the stall timeout,
     naming the controller's samples and the stopped process (no total time limit is involved)."""
     config = paper_case('regular', 4)
@@ -170,7 +168,7 @@ def test_a_stopped_controller_is_aborted_by_the_progress_watchdog(tmp_path):
 
     def run():
         try:
-            outcome['result'] = run_graph(config, str(tmp_path), domain_id=DOMAIN + 1, stall_timeout=30.0)
+            outcome['result'] = run_graph(config, str(tmp_path), domain_id=ros_domain, stall_timeout=30.0)
         except LaunchError as exc:
             outcome['error'] = exc
 

@@ -11,11 +11,11 @@ import time
 
 import pytest
 
-from bringup_scripts.launcher import domains
 from bringup_scripts.launcher.process import graph_environment
 
-DOMAIN_ID = domains.claim(2)  # the second: the random-moment test's second worker
-ENV = graph_environment(DOMAIN_ID)
+#: The nodes' environment, on the module's ROS domain: filled by module_environment when the module's first
+#: test runs (one dict, so the helpers' ``env=ENV`` defaults see it).
+ENV = {}
 NODES = {'sm_speed_supervisor': 'sm_speed_supervisor.node', 'kinematic_controller': 'kinematic_controller.node',
          'puma_sim': 'puma_sim.node'}
 #: Prints a line once the module is imported, then runs main(): signals before that meet Python's
@@ -52,6 +52,13 @@ def write(tmp_path, name, text):
 
 
 PARAMS_OK = 'sm_speed_supervisor:\n  ros__parameters:\n    lambda_dot_d: 2.0\n'
+
+
+@pytest.fixture(scope='module', autouse=True)
+def module_environment(module_ros_domain):
+    ENV.update(graph_environment(module_ros_domain))
+    yield
+    ENV.clear()
 
 
 # bad ROS arguments and params files: one line, exit 2 --------------------------------------------------
@@ -261,7 +268,7 @@ def test_signal_while_spinning_exits_0(node, signum):
 
 
 @pytest.mark.slow
-def test_sigint_at_random_moments_exits_0():
+def test_sigint_at_random_moments_exits_0(module_ros_domain, ros_domain):
     """50 starts, SIGINT (and some SIGTERM) from the first instant of main() to well into spinning; two at a time,
     each worker on its own ROS domain (both cores busy: the shutdown must be clean under load too)."""
     import concurrent.futures
@@ -271,7 +278,7 @@ def test_sigint_at_random_moments_exits_0():
         [('kinematic_controller', signal.SIGINT)] * 7 + [('puma_sim', signal.SIGINT)] * 7
     delays = [rng.uniform(0.0, 1.5) for _ in runs]
     envs = queue.Queue()
-    for domain_id in (DOMAIN_ID, DOMAIN_ID + 1):
+    for domain_id in (module_ros_domain, ros_domain):
         envs.put(graph_environment(domain_id))
 
     def one(node, signum, delay):

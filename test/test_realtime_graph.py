@@ -15,9 +15,6 @@ from bringup_scripts.bag import read
 from bringup_scripts.experiments.graph import RealtimeOptions, run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from puma_sim.node import RealtimeStats
-from bringup_scripts.launcher import domains
-
-DOMAIN_BASE = domains.claim()
 
 
 def test_realtime_stats_counts_misses_and_skips_and_drops_the_tail():
@@ -35,10 +32,10 @@ def test_realtime_stats_counts_misses_and_skips_and_drops_the_tail():
 
 
 @pytest.fixture(scope='module')
-def realtime_case4(tmp_path_factory):
+def realtime_case4(tmp_path_factory, module_ros_domain):
     out = tmp_path_factory.mktemp('realtime')
     config = paper_case('regular', 4)
-    trace, extra = run_graph(config, str(out), mode='realtime', domain_id=DOMAIN_BASE,
+    trace, extra = run_graph(config, str(out), mode='realtime', domain_id=module_ros_domain,
                              realtime=RealtimeOptions(decimation=10))
     return config, trace, extra
 

@@ -1,4 +1,4 @@
-"""The supervisor beside an independent controller process (test/robot_controller.py), real processes over DDS.
+"""The supervisor beside an independent controller process (test/support/robot_controller.py), real processes over DDS.
 
 Observers never change the motion (monitors subscribing to path_speed mid-run, lock-step and real
 time), the graceful stop (the PUMA graph's controller frozen with SIGSTOP for 50, 200 and 1000 ms,
@@ -21,19 +21,15 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from bringup_scripts.launcher import domains
 from kinematic_controller.path import HelixPath
 from bringup_scripts.launcher.process import ProcessGroup, graph_environment
 from sm_speed_supervisor import ros_io
 from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES, PERIOD_WINDOW
 from sm_speed_supervisor.supervisor import SlidingModeSupervisor
+from support import robot_controller  # the controller's own law, for the lock-step reference
 
-sys.path.insert(0, os.path.dirname(__file__))
-import robot_controller  # noqa: E402 (the controller's own law, for the lock-step reference)
-
-DOMAIN = domains.claim(6)   # DOMAIN + 0..5
 PY = sys.executable
-CONTROLLER = os.path.join(os.path.dirname(__file__), 'robot_controller.py')
+CONTROLLER = robot_controller.__file__
 TS = 0.01          # 100 Hz: this shared machine cannot hold 250 Hz with several Python processes
 A_F, LAMBDA_DOT_D = 5.0, 1.0
 STEP = LAMBDA_DOT_D / (DEFAULT_STOP_SAMPLES * TS) * TS   # the default max_deceleration, per sample
@@ -86,12 +82,12 @@ class Probe:
 
 
 @pytest.fixture
-def launch(tmp_path):
+def launch(tmp_path, ros_domain):
     made = []
 
     def start(index):
-        group = ProcessGroup(str(tmp_path / f'logs{index}'), graph_environment(DOMAIN + index))
-        probe = Probe(DOMAIN + index)
+        group = ProcessGroup(str(tmp_path / f'logs{index}'), graph_environment(ros_domain))
+        probe = Probe(ros_domain)
         made.append((group, probe))
         return group, probe
 
@@ -239,11 +235,11 @@ def distance_to_path(controller_params, states):
 
 
 @pytest.fixture(scope='module')
-def frozen_run(tmp_path_factory):
+def frozen_run(tmp_path_factory, module_ros_domain):
     """One real-time run; the controller is frozen FREEZES[i] s each, 1 s apart; it must still finish its path."""
     tmp_path = tmp_path_factory.mktemp('frozen')
-    group = ProcessGroup(str(tmp_path / 'logs'), graph_environment(DOMAIN + 5))
-    probe = Probe(DOMAIN + 5)
+    group = ProcessGroup(str(tmp_path / 'logs'), graph_environment(module_ros_domain))
+    probe = Probe(module_ros_domain)
     try:
         # Half the paper's joint speed limit: the path takes ~9 s, so the three freezes fit even when a loaded
         # machine is slow to start the probe.

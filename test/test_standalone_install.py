@@ -21,9 +21,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bringup_scripts.launcher import domains
 from bringup_scripts.launcher.process import ProcessGroup, graph_environment
 from catkin_pkg.package import parse_package
+
+from support.paths import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 PRODUCT = 'sm_speed_supervisor'
@@ -36,7 +37,6 @@ RMW = 'ros-rmw-fastrtps-cpp'
 #: rosdep keys of third-party Python packages -> their pip names.
 PIP_NAMES = {'python3-numpy': 'numpy', 'python3-yaml': 'pyyaml'}
 LAMBDA_DOT_D = 1.0       # examples/supervisor.yaml
-DOMAIN_ID = domains.claim()
 INSTALL_TIMEOUT = 300
 
 
@@ -129,14 +129,14 @@ def _spin_until(executor, condition, timeout, what):
 
 
 @pytest.mark.slow
-def test_standalone_supervisor_serves_a_foreign_controller(standalone_venv, tmp_path):
+def test_standalone_supervisor_serves_a_foreign_controller(standalone_venv, tmp_path, ros_domain):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
     from std_msgs.msg import Float64
 
-    sys.path.insert(0, str(ROOT / 'examples'))
-    from use_from_python import run as run_in_process, summary
+    example = load_script(ROOT / 'examples' / 'use_from_python.py')
+    run_in_process, summary = example.run, example.summary
 
     venv, env, cwd = standalone_venv
     supervisor_argv = [str(venv / 'bin' / PRODUCT), '--ros-args',
@@ -144,10 +144,10 @@ def test_standalone_supervisor_serves_a_foreign_controller(standalone_venv, tmp_
                        '-r', 'joint_speed_desired:=qd_desired', '-r', 'joint_speed_saturated:=qd_clipped',
                        '-r', 'path_speed:=lambda_rate']
     # The supervisor from the standalone venv; the controller from the main one, same domain.
-    standalone = ProcessGroup(str(tmp_path / 'standalone'), graph_environment(DOMAIN_ID, env))
-    workspace = ProcessGroup(str(tmp_path / 'workspace'), graph_environment(DOMAIN_ID))
+    standalone = ProcessGroup(str(tmp_path / 'standalone'), graph_environment(ros_domain, env))
+    workspace = ProcessGroup(str(tmp_path / 'workspace'), graph_environment(ros_domain))
     context = rclpy.Context()   # the listener, in this process (tools/run: localhost discovery)
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    rclpy.init(context=context, domain_id=ros_domain)
     node = rclpy.create_node('path_speed_listener', namespace='/arm', context=context)
     answers = []
     # Deep enough for every answer of the run: this process only spins between its checks.

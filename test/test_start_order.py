@@ -26,11 +26,8 @@ from bringup_scripts.experiments.graph import RECORDED_TOPICS, SUPERVISOR_TOPICS
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS
 from bringup_scripts.bag import BagProgress
-from bringup_scripts.launcher import domains
 from bringup_scripts.launcher.runner import StallWatchdog
-
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from dropin_helpers import START_TIMEOUT, start_processes  # noqa: E402
+from support.processes import START_TIMEOUT, start_processes
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NODES = ('puma_sim', 'kinematic_controller', 'sm_speed_supervisor')
@@ -44,7 +41,6 @@ QUICK = [('puma_sim', 'kinematic_controller', 'sm_speed_supervisor'),
          ('kinematic_controller', 'sm_speed_supervisor', 'puma_sim')]
 GAP_S = 3.0          # between two starts: the scenario itself
 STALL_TIMEOUT = 120.0  # no new controller sample in the bag for this long: the run is stuck (any total is fine)
-DOMAIN_ID = domains.claim()  # one for all: each run's processes are stopped before the next starts
 PY = sys.executable
 
 #: A stand-alone observer: subscribes to path_speed and joint_states, prints what it got at SIGINT.
@@ -183,8 +179,9 @@ def check_waits_were_logged(order, logs):
 
 @pytest.mark.parametrize('order', [pytest.param(o, id='-'.join(n.split('_')[-1] for n in o),
                                                 marks=() if o in QUICK else pytest.mark.slow) for o in ORDERS])
-def test_any_start_order_records_the_batch_run(tmp_path, order):
-    trace, bag_dir, logs = run_by_hand(tmp_path, order, DOMAIN_ID)
+def test_any_start_order_records_the_batch_run(tmp_path, order, module_ros_domain):
+    # One domain for all: each run's processes are stopped before the next starts.
+    trace, bag_dir, logs = run_by_hand(tmp_path, order, module_ros_domain)
     check_equals_batch(trace, bag_dir, logs)
     check_waits_were_logged(order, logs)
     for name in NODES:
@@ -195,9 +192,9 @@ def test_any_start_order_records_the_batch_run(tmp_path, order):
 
 
 @pytest.mark.slow
-def test_an_observer_joining_mid_run_changes_nothing(tmp_path):
+def test_an_observer_joining_mid_run_changes_nothing(tmp_path, module_ros_domain):
     order = ('puma_sim', 'kinematic_controller', 'sm_speed_supervisor')
-    trace, bag_dir, logs = run_by_hand(tmp_path, order, DOMAIN_ID, observe=True)
+    trace, bag_dir, logs = run_by_hand(tmp_path, order, module_ros_domain, observe=True)
     check_equals_batch(trace, bag_dir, logs)
     got = json.loads(re.search(r'OBSERVED (\{.*\})', logs['observer']).group(1))
     assert got['path_speed'] > 0 and got['joint_states'] > 0, got

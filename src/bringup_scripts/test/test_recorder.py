@@ -20,13 +20,24 @@ from bringup_scripts import bag
 from bringup_scripts.launcher import domains
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]
-DOMAIN_ID = domains.claim()
+DOMAIN_ID = None   # the module's ROS domain: claimed by ros_domain when the first test that needs one runs
 JOINTS = ['j1', 'j2', 'j3', 'j4', 'j5', 'j6']
 SIM_T0_NS = 100 * 10**9
 SIM_DT_NS = 10 * 10**6
 
 
 # ------------------------------------------------------------------------------- helpers ------
+
+@pytest.fixture(scope='module')
+def ros_domain():
+    """The module's ROS domain ID, held until the module ends. Claimed here, not by test/conftest.py: a
+    package's tests run without the workspace's test/ (colcon test)."""
+    global DOMAIN_ID
+    DOMAIN_ID = domains.claim()
+    yield DOMAIN_ID
+    domains.release(DOMAIN_ID)
+    DOMAIN_ID = None
+
 
 def wait_until(predicate, timeout, what):
     deadline = time.monotonic() + timeout
@@ -95,7 +106,7 @@ class RecorderProcess:
 
 
 @pytest.fixture
-def recorders():
+def recorders(ros_domain):
     started = []
     yield started
     for rec in started:
@@ -103,7 +114,7 @@ def recorders():
 
 
 @pytest.fixture
-def ros_node(monkeypatch):
+def ros_node(monkeypatch, ros_domain):
     """Factory for in-test nodes in a private Context on the run's domain."""
     import rclpy
 
@@ -408,7 +419,7 @@ def test_sigterm_finishes_the_bag(tmp_path, ros_node, recorders, publish_time):
     assert sorted(js_tuple(m) for m in decoded) == sorted(js_tuple(m) for m in sent)
 
 
-def test_bad_publish_time_parameter_is_one_line_and_exit_2(tmp_path):
+def test_bad_publish_time_parameter_is_one_line_and_exit_2(tmp_path, ros_domain):
     bag_dir = tmp_path / 'never'
     done = subprocess.run([sys.executable, '-m', 'bringup_scripts.tools.recorder', '--output', str(bag_dir),
                            '--topic', 'x:std_msgs/msg/String', '--ros-args', '-p', 'publish_time:=bogus'],
