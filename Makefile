@@ -1,5 +1,5 @@
 # The two commands of the README. Each bootstraps .venv on first use.
-.PHONY: demo test test-load bench clean
+.PHONY: demo test test-quick test-load bench clean
 OUT ?= out/paper
 
 demo:
@@ -7,6 +7,10 @@ demo:
 
 test:
 	./tools/run python -m pytest -q
+
+# Units, in-process ROS and single-node tests: no whole-graph run, nothing slow (docs/testing.md).
+test-quick:
+	./tools/run python -m pytest -q -m "not graph and not slow and not load"
 
 # Not part of make test: lock-step determinism under a CPU quota and with processes stopped (docs/testing.md).
 test-load:

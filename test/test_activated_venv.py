@@ -146,6 +146,7 @@ def test_sm_record_without_an_ament_index_fails_at_start_with_one_line(tmp_path,
 
 
 @pytest.mark.slow
+@pytest.mark.graph
 def test_sm_paper_and_sm_analyze_from_the_activated_venv(tmp_path):
     """The graph engine's recorder child inherits the venv's environment; the bag analyses alone."""
     env = activated_environment()   # sm_paper claims its own domain

@@ -24,6 +24,8 @@ from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.tools import analyze, info, recover, replay
 
+pytestmark = pytest.mark.graph   # every test damages a bag recorded from a graph run
+
 TOOLS = {'sm_analyze': analyze.main, 'sm_bag_recover': recover.main, 'sm_replay': replay.main}
 
 

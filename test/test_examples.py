@@ -261,11 +261,13 @@ def run_worked_example(tmp_path, domain_id, arm_options=()):
     return group.log_tail('planar_arm', 50).splitlines()
 
 
+@pytest.mark.graph
 def test_readme_worked_example_prints_what_the_readme_shows(tmp_path, ros_domain):
     lines = run_worked_example(tmp_path, ros_domain)
     assert lines[-1] == readme_output('lambda reached'), lines
 
 
+@pytest.mark.graph
 def test_planar_arm_node_beside_the_supervisor_node_gives_the_python_example_numbers(tmp_path, ros_domain):
     """The worked example's commands with ``--json``: the numbers of the one-process loop to 1e-12."""
     example = load_script(os.path.join(EXAMPLES, 'use_from_python.py'))
@@ -283,6 +285,7 @@ def test_planar_arm_node_beside_the_supervisor_node_gives_the_python_example_num
 
 
 @pytest.mark.slow
+@pytest.mark.graph
 def test_readme_three_nodes_by_hand_complete_the_path(tmp_path, ros_domain):
     """The README's three ``tools/run`` node commands as three processes, started 2 s apart in an order
     where the first messages would be lost without the start handshake (simulator, controller,
@@ -320,6 +323,7 @@ def test_planar_arm_node_help_and_missing_supervisor(tmp_path, ros_domain):
 
 
 @pytest.mark.slow
+@pytest.mark.graph
 def test_readme_launch_file_runs_the_paper_graph(tmp_path, ros_domain):
     """The README's sm_launch command as written (in a scratch folder): the controller completes regular
     case 4 and ends the launch (exit 0), the bag holds every sample; the ros2 launch twin has the same arguments."""
@@ -356,6 +360,7 @@ def scara_commands():
 
 
 @pytest.mark.parametrize('stamps', ['steady', 'counter', 'sim'])
+@pytest.mark.graph
 def test_the_scara_example_runs_in_real_time_beside_the_supervisor_node(tmp_path, stamps, ros_domain):
     """With the example's params file (no clock check): stamps from CLOCK_MONOTONIC, a sample counter from 0, or
     sim time the supervisor has no /clock for, all answered; the path completes within the tube."""

@@ -539,6 +539,7 @@ def realtime_graph(group, tmp_path):
 
 
 @pytest.mark.parametrize('victim', ['puma_sim', 'kinematic_controller', 'sm_speed_supervisor'])
+@pytest.mark.graph
 def test_kill_9_mid_run_the_others_hold_safe(launch, tmp_path, victim, ros_domain):
     group, probe = launch(ros_domain)
     argv, params = realtime_graph(group, tmp_path)
@@ -641,6 +642,7 @@ while not any(past):
 
 # kill -9 in a lock-step run through bringup: a clear report, no hang, /dev/shm cleaned ----------------------
 @pytest.mark.parametrize('victim', ['puma_sim', 'sm_speed_supervisor', 'kinematic_controller'])
+@pytest.mark.graph
 def test_bringup_reports_a_killed_node_and_cleans_up(tmp_path, victim, ros_domain):
     from bringup_scripts.experiments.graph import run_graph
     from bringup_scripts.experiments.scenarios import paper_case

@@ -20,6 +20,8 @@ from support.foreign_robot.panda_core import (KP, LAMBDA_END, LIMIT, PandaContro
                                               run_constant)
 from support.processes import start_processes, support_env, supervisor_argv
 
+pytestmark = pytest.mark.graph   # the supervisor in a loop with the Panda controller process
+
 NAMESPACE = '/panda'
 TS = 0.002
 A_F = 10.0            # not the node's defaults (5.0, 5.0, 0.001): the replay below proves the file loaded

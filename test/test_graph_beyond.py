@@ -9,6 +9,8 @@ from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS, summarize
 
+pytestmark = pytest.mark.graph   # the three nodes through bringup
+
 
 @pytest.mark.slow
 @pytest.mark.parametrize('switching', ['paper', 'smooth'])

@@ -15,6 +15,8 @@ from bringup_scripts.experiments.graph import run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS, summarize
 
+pytestmark = pytest.mark.graph   # the three nodes through bringup
+
 
 @pytest.fixture(scope='module')
 def regular_case4(tmp_path_factory, module_ros_domain):

@@ -24,6 +24,8 @@ from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.launcher.process import LaunchError, child_pids, cmdline
 from bringup_scripts.tools import analyze
 
+pytestmark = pytest.mark.graph   # bags recorded from graph runs
+
 TS_NS = 1_000_000  # regular case 4: Ts = 1 ms
 
 

@@ -66,6 +66,7 @@ def test_sm_launch_help_show_args_print_and_bad_input(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.graph
 def test_paper_launch_runs_regular_case4_equal_to_the_batch_engine(tmp_path, ros_domain):
     from bringup_scripts.experiments.bag_analysis import trace_from_bag
     from bringup_scripts.experiments.batch import initial_joints, run_batch
@@ -105,6 +106,7 @@ def test_paper_launch_runs_regular_case4_equal_to_the_batch_engine(tmp_path, ros
         np.testing.assert_allclose(trace[name], batch[name], rtol=0, atol=1e-9, err_msg=name)
 
 
+@pytest.mark.graph
 def test_supervisor_launch_beside_a_foreign_controller(tmp_path, ros_domain):
     example = load_script(os.path.join(EXAMPLES, 'use_from_python.py'))
     run, summary = example.run, example.summary

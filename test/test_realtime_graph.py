@@ -40,6 +40,7 @@ def realtime_case4(tmp_path_factory, module_ros_domain):
     return config, trace, extra
 
 
+@pytest.mark.graph
 def test_realtime_graph_runs_the_case_and_keeps_the_path_speed_in_range(realtime_case4):
     config, trace, _ = realtime_case4
     assert trace.finished
@@ -52,6 +53,7 @@ def test_realtime_graph_runs_the_case_and_keeps_the_path_speed_in_range(realtime
     assert f_sm.size and np.all((f_sm >= 0.0) & (f_sm <= 1.0))
 
 
+@pytest.mark.graph
 def test_realtime_simulator_reports_ticks_misses_and_skips(realtime_case4):
     config, _, extra = realtime_case4
     stats = extra['realtime']
@@ -67,6 +69,7 @@ def test_realtime_simulator_reports_ticks_misses_and_skips(realtime_case4):
     assert stats['t_first_unix'] < stats['t_last_unix']
 
 
+@pytest.mark.graph
 def test_realtime_decimation_thins_the_state_topics_only(realtime_case4):
     config, _, extra = realtime_case4
     stamps, controller = {}, []

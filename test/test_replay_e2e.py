@@ -130,6 +130,7 @@ def replay_into_fresh_supervisor(bag_dir, tmp_path, procs, listener_factory, dom
     return values, rep.output
 
 
+@pytest.mark.graph
 def test_replay_into_fresh_supervisor_reproduces_path_speed_exactly(recorded_run, tmp_path, procs, listener_factory,
                                                                    ros_domain):
     recorded = [m.data for _, _, m in bag.read_bag(recorded_run, ['/path_speed'])['/path_speed']]

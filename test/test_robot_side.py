@@ -27,6 +27,9 @@ from sm_speed_supervisor import ros_io
 from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES, PERIOD_WINDOW
 from sm_speed_supervisor.supervisor import SlidingModeSupervisor
 from support import robot_controller  # the controller's own law, for the lock-step reference
+from support.waits import spin_until_progress
+
+pytestmark = pytest.mark.graph   # the supervisor in a loop with a controller process
 
 PY = sys.executable
 CONTROLLER = robot_controller.__file__
@@ -62,14 +65,7 @@ class Probe:
     def wait_until(self, condition, timeout=60.0, what='condition', progress=None):
         """Spin until ``condition()``. Fails after ``timeout`` s; with ``progress`` (a function), after ``timeout``
         s in which ``progress()`` did not change: a slow run that advances is never cut off by a total."""
-        seen = progress() if progress else None
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if progress is not None and progress() != seen:
-                seen, deadline = progress(), time.monotonic() + timeout
-            elif time.monotonic() > deadline:
-                raise AssertionError(f'{"no progress" if progress else "timed out"} after {timeout} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=0.01)
+        spin_until_progress(self.executor, condition, timeout, what, progress)
 
     def spin_for(self, seconds):
         end = time.monotonic() + seconds

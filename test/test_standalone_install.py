@@ -129,6 +129,7 @@ def _spin_until(executor, condition, timeout, what):
 
 
 @pytest.mark.slow
+@pytest.mark.graph
 def test_standalone_supervisor_serves_a_foreign_controller(standalone_venv, tmp_path, ros_domain):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor

@@ -29,6 +29,8 @@ from bringup_scripts.bag import BagProgress
 from bringup_scripts.launcher.runner import StallWatchdog
 from support.processes import START_TIMEOUT, start_processes
 
+pytestmark = pytest.mark.graph   # the three nodes started by hand
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NODES = ('puma_sim', 'kinematic_controller', 'sm_speed_supervisor')
 OUTPUTS = {'puma_sim': ('joint_states', 'ee_pose', 'robot_markers', '/clock'),

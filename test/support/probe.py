@@ -12,6 +12,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 
 from sm_speed_supervisor import ros_io
+from support.waits import spin_until_progress
 
 
 class Probe:
@@ -50,14 +51,7 @@ class Probe:
     def wait_until(self, condition, timeout=30.0, what='condition', progress=None):
         """Spin until ``condition()``; fail after ``timeout`` s, or with ``progress`` (a function) after ``timeout``
         s in which ``progress()`` did not change: a slow run that advances is never cut off by a total."""
-        seen = progress() if progress else None
-        deadline = time.monotonic() + timeout
-        while not condition():
-            if progress is not None and progress() != seen:
-                seen, deadline = progress(), time.monotonic() + timeout
-            elif time.monotonic() > deadline:
-                raise AssertionError(f'{"no progress" if progress else "timed out"} after {timeout} s waiting for {what}')
-            self.executor.spin_once(timeout_sec=self.spin_timeout)
+        spin_until_progress(self.executor, condition, timeout, what, progress, self.spin_timeout)
 
     def diagnostics(self, name_part):
         """Key values of the latest /diagnostics status whose name contains ``name_part``, plus

@@ -16,6 +16,20 @@ def spin_until(executor, condition, timeout=START_TIMEOUT, what='condition'):
         executor.spin_once(timeout_sec=0.01)
 
 
+def spin_until_progress(executor, condition, timeout, what, progress=None, spin_timeout=0.01):
+    """Spin ``executor`` until ``condition()``; AssertionError after ``timeout`` s, or with ``progress`` (a
+    function) after ``timeout`` s in which ``progress()`` did not change: a slow run that advances is never
+    cut off by a total."""
+    seen = progress() if progress else None
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if progress is not None and progress() != seen:
+            seen, deadline = progress(), time.monotonic() + timeout
+        elif time.monotonic() > deadline:
+            raise AssertionError(f'{"no progress" if progress else "timed out"} after {timeout} s waiting for {what}')
+        executor.spin_once(timeout_sec=spin_timeout)
+
+
 def matched(publishers=(), subscriptions=()):
     """A condition: every publisher has a subscriber and every subscription a publisher (matched, not just seen)."""
     return lambda: (all(p.get_subscription_count() >= 1 for p in publishers)
