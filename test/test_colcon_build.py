@@ -56,6 +56,7 @@ def install(tmp_path_factory):
     return base / 'install'
 
 
+@pytest.mark.slow   # the install fixture builds the workspace with colcon
 def test_colcon_build_installs_ros2_run_layout(install):
     for pkg, exes in EXECUTABLES.items():
         for exe in exes:
@@ -99,6 +100,7 @@ print(path)
 '''
 
 
+@pytest.mark.slow   # the install fixture builds the workspace with colcon
 def test_setup_bash_finds_every_executable_through_the_ament_index(install):
     script = ['set -e', f'source {install}/setup.bash']
     for pkg, exes in EXECUTABLES.items():
@@ -135,6 +137,7 @@ print(json.dumps({'before': before, 'plain': plain, 'module': bringup_scripts.__
 '''
 
 
+@pytest.mark.slow   # the install fixture builds the workspace with colcon
 def test_setup_bash_shell_finds_message_definitions_for_the_bag_library(install):
     """colcon's AMENT_PREFIX_PATH lacks the venv; the bag library completes it with sys.prefix."""
     script = f'source {install}/setup.bash && "{sys.executable}" -c "$CHECK"'
