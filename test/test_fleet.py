@@ -22,9 +22,8 @@ from bringup_scripts.experiments.fleet import run_fleet
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS
 from sm_bag import BagProgress
-from sm_launch import domains
 
-DOMAIN = domains.claim()
+pytestmark = pytest.mark.graph   # whole paper graphs, three at once
 CONFIGS = (dataclasses.replace(paper_case('regular', 4), lambda_end=1.5),
            dataclasses.replace(paper_case('singular', 4), lambda_end=2.0),
            dataclasses.replace(paper_case('regular', 4), lambda_end=1.5, a_f=10.0))
@@ -64,8 +63,8 @@ def assert_each_equals_its_batch_run(results):
 
 
 @pytest.mark.slow
-def test_three_robots_at_once_each_equal_to_its_batch_run(tmp_path):
-    results = run_fleet(CONFIGS, str(tmp_path), domain_id=DOMAIN)
+def test_three_robots_at_once_each_equal_to_its_batch_run(tmp_path, ros_domain):
+    results = run_fleet(CONFIGS, str(tmp_path), domain_id=ros_domain)
     assert_each_equals_its_batch_run(results)
     # Each robot's bag holds its own clock and topics only (and the shared /diagnostics).
     from sm_bag import bag_topics
@@ -99,9 +98,9 @@ class StallRobot2:
 
 
 @pytest.mark.slow
-def test_a_robot_stalled_for_3_s_changes_no_number(tmp_path):
+def test_a_robot_stalled_for_3_s_changes_no_number(tmp_path, ros_domain):
     stall = StallRobot2(str(tmp_path / 'bags' / 'robot_2'), CONFIGS[1].sample_time)
-    results = run_fleet(CONFIGS, str(tmp_path), domain_id=DOMAIN, while_running=stall)
+    results = run_fleet(CONFIGS, str(tmp_path), domain_id=ros_domain, while_running=stall)
     assert stall.stopped_at is not None and stall.continued is not None
     assert_each_equals_its_batch_run(results)
 

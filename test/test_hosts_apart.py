@@ -28,12 +28,11 @@ from bringup_scripts.experiments.batch import run_batch
 from bringup_scripts.experiments.graph import prepare_graph, progress_watchdog
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS
-from sm_launch import domains
 from sm_launch.process import ProcessGroup, graph_environment
 from sm_launch.runner import start_all, supervise
 from sm_runtime.dds_profile import FASTDDS_PROFILES_VARIABLES, fastdds_udp_profile_path
 
-DOMAIN = domains.claim()
+pytestmark = pytest.mark.graph   # the paper graph, its processes on two hosts
 NETNS = (f'smha{os.getpid()}r', f'smha{os.getpid()}c')  # the recorder's host, the controller's host
 ADDRESSES = ('10.213.7.1/24', '10.213.7.2/24')
 #: Which host each process of paper.launch.yaml runs on.
@@ -101,14 +100,14 @@ def _net_namespace(pid):
         return None
 
 
-def run_across_hosts(hosts, config, out_dir, mode):
+def run_across_hosts(hosts, config, out_dir, mode, domain):
     """``config`` through paper.launch.yaml's processes, each on its host; the bag's trace.
 
     Also checks what makes it hosts apart: every process in its host's namespace, none in ours, and
     no Fast DDS shared-memory segment mapped by any process while the loop runs.
     """
     run = prepare_graph(config, out_dir, mode)
-    env = graph_environment(DOMAIN)
+    env = graph_environment(domain)
     for variable in FASTDDS_PROFILES_VARIABLES:
         env.pop(variable, None)
     env.update(ROS_AUTOMATIC_DISCOVERY_RANGE='SUBNET', FASTRTPS_DEFAULT_PROFILES_FILE=fastdds_udp_profile_path())
@@ -149,9 +148,9 @@ def run_across_hosts(hosts, config, out_dir, mode):
 
 
 @pytest.mark.slow
-def test_lockstep_across_two_hosts_over_udp_equals_the_batch_engine(hosts, tmp_path):
+def test_lockstep_across_two_hosts_over_udp_equals_the_batch_engine(hosts, tmp_path, ros_domain):
     config = dataclasses.replace(paper_case('regular', 4), lambda_end=2.0)
-    trace = run_across_hosts(hosts, config, str(tmp_path), 'lockstep')
+    trace = run_across_hosts(hosts, config, str(tmp_path), 'lockstep', ros_domain)
     batch = run_batch(config)
     assert trace.finished and len(trace) == len(batch) > 1000
     for name in FIELDS:
@@ -159,11 +158,11 @@ def test_lockstep_across_two_hosts_over_udp_equals_the_batch_engine(hosts, tmp_p
 
 
 @pytest.mark.slow
-def test_realtime_across_two_hosts_keeps_the_bounds_of_one_host(hosts, tmp_path):
+def test_realtime_across_two_hosts_keeps_the_bounds_of_one_host(hosts, tmp_path, ros_domain):
     """The bounds test_realtime_graph.py checks on one host: the run finishes, the path speed stays in
     [0, lambda_dot_d] and moves the path, the saturated joint speeds within their limit, f_SM in [0, 1]."""
     config = dataclasses.replace(paper_case('regular', 4), lambda_end=2.0)
-    trace = run_across_hosts(hosts, config, str(tmp_path), 'realtime')
+    trace = run_across_hosts(hosts, config, str(tmp_path), 'realtime', ros_domain)
     assert trace.finished and len(trace) > 500
     # Over the measured rows (NaN: not in the bag), as on one host.
     lambda_dot, q_dot_ds, f_sm = (trace[f][~np.isnan(trace[f])] for f in ('lambda_dot', 'q_dot_ds', 'f_sm'))

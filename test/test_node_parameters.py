@@ -13,7 +13,6 @@ import rclpy
 from rcl_interfaces.msg import ParameterType
 from rclpy.context import Context
 
-from sm_launch import domains
 from kinematic_controller.node import KinematicControllerNode
 from kinematic_controller.parameters import SPEC as CONTROLLER_SPEC
 from puma_sim.node import PumaSimNode
@@ -31,13 +30,11 @@ TYPE_NAMES = {getattr(ParameterType, n): n.removeprefix('PARAMETER_').lower() fo
 
 
 @pytest.fixture(scope='module')
-def context():
-    domain_id = domains.claim()
+def context(module_ros_domain):
     ctx = Context()
-    rclpy.init(context=ctx, domain_id=domain_id)
+    rclpy.init(context=ctx, domain_id=module_ros_domain)
     yield ctx
     rclpy.try_shutdown(context=ctx)
-    domains.release(domain_id)
 
 
 def declared(node, names):

@@ -15,9 +15,7 @@ from sm_bag import read
 from bringup_scripts.experiments.graph import RealtimeOptions, run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from puma_sim.node import RealtimeStats
-from sm_launch import domains
 
-DOMAIN_BASE = domains.claim()
 
 
 def test_realtime_stats_counts_misses_and_skips_and_drops_the_tail():
@@ -35,14 +33,15 @@ def test_realtime_stats_counts_misses_and_skips_and_drops_the_tail():
 
 
 @pytest.fixture(scope='module')
-def realtime_case4(tmp_path_factory):
+def realtime_case4(tmp_path_factory, module_ros_domain):
     out = tmp_path_factory.mktemp('realtime')
     config = paper_case('regular', 4)
-    trace, extra = run_graph(config, str(out), mode='realtime', domain_id=DOMAIN_BASE,
+    trace, extra = run_graph(config, str(out), mode='realtime', domain_id=module_ros_domain,
                              realtime=RealtimeOptions(decimation=10))
     return config, trace, extra
 
 
+@pytest.mark.graph
 def test_realtime_graph_runs_the_case_and_keeps_the_path_speed_in_range(realtime_case4):
     config, trace, _ = realtime_case4
     assert trace.finished
@@ -55,6 +54,7 @@ def test_realtime_graph_runs_the_case_and_keeps_the_path_speed_in_range(realtime
     assert f_sm.size and np.all((f_sm >= 0.0) & (f_sm <= 1.0))
 
 
+@pytest.mark.graph
 def test_realtime_simulator_reports_ticks_misses_and_skips(realtime_case4):
     config, _, extra = realtime_case4
     stats = extra['realtime']
@@ -70,6 +70,7 @@ def test_realtime_simulator_reports_ticks_misses_and_skips(realtime_case4):
     assert stats['t_first_unix'] < stats['t_last_unix']
 
 
+@pytest.mark.graph
 def test_realtime_decimation_thins_the_state_topics_only(realtime_case4):
     config, _, extra = realtime_case4
     stamps, controller = {}, []
