@@ -50,7 +50,7 @@ def controller_role(rate_hz, pairs, warmup, node_pid):
     from sensor_msgs.msg import JointState
 
     from sm_launch.process import cpu_seconds
-    from sm_speed_supervisor import ros_io
+    from sm_runtime import ros_io
 
     rclpy.init()
     node = rclpy.create_node('bench_cost_controller')
@@ -109,7 +109,7 @@ def bare_role():
     from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import JointState
 
-    from sm_speed_supervisor import ros_io
+    from sm_runtime import ros_io
 
     rclpy.init()
     node = rclpy.create_node('bench_cost_bare')

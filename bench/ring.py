@@ -1,7 +1,7 @@
 """The bare ring of three rclpy processes A -> B -> C -> A, the ceiling every graph benchmark is measured against.
 
 Each hop takes a JointState(6) and sends a new one (as a node of the graph does), as rclpy message objects
-or as CDR bytes (``joint_state_cdr`` through ``sm_speed_supervisor.stream_io``), spun by EventsExecutor or
+or as CDR bytes (``joint_state_cdr`` through ``sm_runtime.stream_io``), spun by EventsExecutor or
 SingleThreadedExecutor. A drives it: it times ``cycles`` cycles after ``warmup`` and prints one
 ``RING_RESULT`` line. ``bench_graph.py`` and ``bench_lean.py`` start it through :func:`run_ring`; this file
 is each ring process (``python ring.py --role ring-A ...``).
@@ -36,7 +36,7 @@ def ring_role(name, io, executor_kind, gc_mode, cycles, warmup, spin_timeout=0.0
     from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import JointState
 
-    from sm_speed_supervisor import ros_io, stream_io
+    from sm_runtime import ros_io, stream_io
 
     in_topic, out_topic = RING_TOPICS[name]
     rclpy.init()

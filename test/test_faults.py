@@ -21,8 +21,8 @@ from std_msgs.msg import Float64
 
 from sm_launch.process import (LaunchError, ProcessGroup, child_pids, cmdline, graph_environment,
                                               shm_files_in_use, shm_files_of)
-from sm_speed_supervisor import ros_io
-from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES
+from sm_runtime import ros_io
+from sm_runtime.liveness import DEFAULT_STOP_SAMPLES
 
 
 from support.probe import Probe

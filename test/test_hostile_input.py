@@ -15,7 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from std_msgs.msg import Float64
 
 from sm_launch.process import ProcessGroup, graph_environment
-from sm_speed_supervisor import ros_io
+from sm_runtime import ros_io
 
 from support.probe import Probe
 
@@ -227,7 +227,7 @@ FLOOD = '''
 import sys, time
 import rclpy
 from sensor_msgs.msg import JointState
-from sm_speed_supervisor import ros_io
+from sm_runtime import ros_io
 rclpy.init(domain_id=int(sys.argv[1]))
 node = rclpy.create_node('hostile_flood')
 pubs = [node.create_publisher(JointState, t, ros_io.STREAM_QOS) for t in ('joint_speed_desired', 'joint_speed_saturated')]

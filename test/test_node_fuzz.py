@@ -15,7 +15,7 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from sm_speed_supervisor import ros_io, stream_io
+from sm_runtime import ros_io, stream_io
 from sm_speed_supervisor.node import SupervisorNode
 
 NAMES = [f'j{i}' for i in range(6)]

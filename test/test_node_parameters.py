@@ -18,7 +18,7 @@ from kinematic_controller.parameters import SPEC as CONTROLLER_SPEC
 from puma_sim.node import PumaSimNode
 from puma_sim.parameters import SPEC as SIM_SPEC
 from sm_speed_supervisor.node import SupervisorNode
-from sm_speed_supervisor.params_check import MODE, Param, ParamSpec
+from sm_runtime.params_check import MODE, Param, ParamSpec
 from sm_speed_supervisor.parameters import SPEC as SUPERVISOR_SPEC
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

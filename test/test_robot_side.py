@@ -23,8 +23,8 @@ from std_msgs.msg import Float64
 
 from kinematic_controller.path import HelixPath
 from sm_launch.process import ProcessGroup, graph_environment
-from sm_speed_supervisor import ros_io
-from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES, PERIOD_WINDOW
+from sm_runtime import ros_io
+from sm_runtime.liveness import DEFAULT_STOP_SAMPLES, PERIOD_WINDOW
 from sm_speed_supervisor.supervisor import SlidingModeSupervisor
 from support import robot_controller  # the controller's own law, for the lock-step reference
 from support.waits import spin_until_progress

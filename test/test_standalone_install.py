@@ -4,7 +4,8 @@ A fresh venv (``python -m venv``) gets only the pinned wheels that ``sm_speed_su
 package.xml asks for (each ``exec_depend`` -> its line of requirements/), the RMW, and the
 package itself, installed from a copy of ``src/sm_speed_supervisor`` (non-editable; its setup.py
 lists no ROS dependencies, hence ``--no-deps``), with the two workspace packages it depends on,
-the numpy-only codec ``joint_state_cdr`` and the process runtime ``sm_runtime``, installed the same way. No other workspace package may
+the numpy-only codec ``joint_state_cdr`` and the node runtime ``sm_runtime``, installed the same way
+(their own exec_depends' wheels too). No other workspace package may
 be importable there. Its console script then serves the planar arm of ``examples/planar_arm_node.py``, a
 process of the main venv on the same domain, which must get one path speed per sample, each in
 ``[0, lambda_dot_d]``, and the same numbers as the in-process loop of ``use_from_python.py``.
@@ -52,14 +53,15 @@ def pinned_requirements():
 
 
 def product_requirements():
-    """The pinned wheels the product's package.xml exec_depends map to (ROS 'pkg' -> 'ros-pkg')."""
-    manifest = parse_package(str(ROOT / 'src' / PRODUCT / 'package.xml'))
+    """The pinned wheels the exec_depends of the product and of the workspace packages it installs with
+    map to (ROS 'pkg' -> 'ros-pkg')."""
     pins = pinned_requirements()
     names = [RMW]
-    for dep in manifest.exec_depends:
-        if dep.name in PRODUCT_WORKSPACE_DEPENDS:
-            continue
-        names.append(PIP_NAMES.get(dep.name) or 'ros-' + dep.name.replace('_', '-'))
+    for package in (PRODUCT, *PRODUCT_WORKSPACE_DEPENDS):
+        for dep in parse_package(str(ROOT / 'src' / package / 'package.xml')).exec_depends:
+            name = PIP_NAMES.get(dep.name) or 'ros-' + dep.name.replace('_', '-')
+            if dep.name not in PRODUCT_WORKSPACE_DEPENDS and name not in names:
+                names.append(name)
     missing = [n for n in names if n not in pins]
     assert not missing, f'{PRODUCT} exec_depends without a pinned wheel in requirements/: {missing}'
     return [pins[n] for n in names]

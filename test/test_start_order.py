@@ -51,7 +51,7 @@ OBSERVER = textwrap.dedent('''
     from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
-    from sm_speed_supervisor import ros_io
+    from sm_runtime import ros_io
     rclpy.init()
     node = rclpy.create_node('observer')
     got = {'path_speed': 0, 'joint_states': 0, 'first_joint_states_ns': None}

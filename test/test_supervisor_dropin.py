@@ -8,7 +8,7 @@ from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from sm_speed_supervisor import ros_io
+from sm_runtime import ros_io
 from support.processes import start_processes, supervisor_argv
 from support.waits import matched, spin_until
 

@@ -16,7 +16,7 @@ from std_msgs.msg import Float64
 
 from sm_launch.process import graph_environment
 from sm_view import layouts
-from sm_speed_supervisor import ros_io
+from sm_runtime import ros_io
 
 LAYOUT_DIR = os.path.join(os.path.dirname(__file__), '..', 'src', 'sm_view', 'layouts')
 

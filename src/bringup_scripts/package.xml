@@ -9,23 +9,23 @@
 
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>kinematic_controller</exec_depend>
   <exec_depend>puma_description</exec_depend>
   <exec_depend>puma_sim</exec_depend>
-  <exec_depend>kinematic_controller</exec_depend>
-  <exec_depend>sm_speed_supervisor</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>sm_bag</exec_depend>
   <exec_depend>sm_launch</exec_depend>
-  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>sm_speed_supervisor</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
 
   <test_depend>mcap-ros2-support</test_depend>
-  <test_depend>python3-rosbags-pip</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -7,19 +7,19 @@
   <maintainer email="dev@sm-speed-supervisor.invalid">sm-speed-supervisor developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>rclpy</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>puma_description</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>visualization_msgs</exec_depend>
-  <exec_depend>puma_description</exec_depend>
   <exec_depend>sm_ros_common</exec_depend>
-  <exec_depend>sm_speed_supervisor</exec_depend>
+  <exec_depend>sm_runtime</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
-  <test_depend>python3-hypothesis</test_depend>
   <test_depend>joint_state_cdr</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
   <test_depend>python3-pytest</test_depend>
 
   <export>

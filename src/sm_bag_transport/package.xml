@@ -11,6 +11,7 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>sm_bag</exec_depend>
   <exec_depend>sm_runtime</exec_depend>
+
   <test_depend>sensor_msgs</test_depend>
   <test_depend>sm_launch</test_depend>
   <test_depend>std_msgs</test_depend>

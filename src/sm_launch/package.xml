@@ -11,6 +11,7 @@
   <exec_depend>sm_bag</exec_depend>
   <exec_depend>sm_runtime</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+
   <test_depend>mcap-ros2-support</test_depend>
   <test_depend>python3-pytest</test_depend>
 

@@ -15,7 +15,7 @@ setup(
     zip_safe=True,
     maintainer='sm-speed-supervisor developers',
     maintainer_email='dev@sm-speed-supervisor.invalid',
-    description="The runtime every process of the workspace runs on: start and stop (signals, rclpy's context, exit codes) and the Fast DDS profile of a lock-step graph.",
+    description="The node runtime every process of the workspace runs on: start and stop (signals, rclpy's context, exit codes), the parameter spec and params-file checks, QoS, stamps and per-sample stream I/O, the start barrier, input checks and stale handling, the Fast DDS profiles.",
     license='Apache-2.0',
     entry_points={
         'console_scripts': [],

@@ -11,7 +11,7 @@ from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from sensor_msgs.msg import JointState
 
-from sm_speed_supervisor import ros_io
+from sm_runtime import ros_io
 from support.waits import spin_until_progress
 
 

@@ -17,7 +17,7 @@ from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from sm_speed_supervisor import ros_io
+from sm_runtime import ros_io
 
 GAIN = 1.0
 LIMIT = 0.8

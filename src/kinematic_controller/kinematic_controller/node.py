@@ -11,7 +11,7 @@ answers, so late and missing answers are counted in /diagnostics; and the lambda
 falls faster than ``max_deceleration`` (``path_speed_input.PathSpeedRamp``).
 When lambda reaches its end the node logs it, flushes its publishers and exits with code 0.
 
-Inputs go through ``sm_speed_supervisor.validation`` (joint names, 6 finite positions within
+Inputs go through ``sm_runtime.validation`` (joint names, 6 finite positions within
 ``position_limit``, increasing stamps; path speed finite in [0, ``path_speed_limit``]); rejections
 are counted per topic and reason in /diagnostics. Real time: joint_states older than
 ``stale_timeout`` -> zero joint speed command (``joint_speed_saturated`` = 0, lambda held);
@@ -32,8 +32,8 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from sm_ros_common import markers
-from sm_speed_supervisor import ros_io, stream_io
-from sm_speed_supervisor.start_gate import parse_barrier
+from sm_runtime import ros_io, stream_io
+from sm_runtime.start_gate import parse_barrier
 
 from .parameters import SPEC, TOPICS
 from .runtime import STATE_NAMES, runtime_class  # noqa: F401 (also kinematic_controller.node.STATE_NAMES)

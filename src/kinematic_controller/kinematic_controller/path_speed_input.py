@@ -15,7 +15,7 @@ from collections import deque
 
 # The supervisor's graceful stop: the same step, and its default length in samples. ``max_deceleration:
 # 0`` here means from the speed the ramp starts at (the controller does not know lambda_dot_d).
-from sm_speed_supervisor.liveness import DEFAULT_STOP_SAMPLES, stop_step
+from sm_runtime.liveness import DEFAULT_STOP_SAMPLES, stop_step
 #: Sent stamps kept while they wait for their answer.
 HISTORY = 256
 

@@ -19,8 +19,8 @@ import numpy as np
 
 from puma_description import kinematics
 from sm_ros_common import checks
-from sm_speed_supervisor import validation
-from sm_speed_supervisor.liveness import seconds_to_ns
+from sm_runtime import validation
+from sm_runtime.liveness import seconds_to_ns
 
 from .control import AccelerationLimitedSaturation, KinematicController, Saturation
 from .lockstep import LockstepSchedule

@@ -13,7 +13,7 @@ command does not answer the previous joint_states is a deadline miss; periods th
 are integrated with the held command and counted as skipped. The figures are in /diagnostics and
 printed as one ``REALTIME_STATS {json}`` line at exit.
 
-Commands go through ``sm_speed_supervisor.validation`` (joint names, 6 finite speeds within
+Commands go through ``sm_runtime.validation`` (joint names, 6 finite speeds within
 ``command_limit``, stamps: lock-step exactly the current sample's, real time not going back);
 rejections are counted per reason in /diagnostics. Lock-step: no command for
 ``lockstep_stale_timeout`` (steady clock) is reported stale; the plant does not move meanwhile.
@@ -32,8 +32,8 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import Marker, MarkerArray
 
 from sm_ros_common import markers, node_tools
-from sm_speed_supervisor import ros_io, stream_io
-from sm_speed_supervisor.start_gate import parse_barrier
+from sm_runtime import ros_io, stream_io
+from sm_runtime.start_gate import parse_barrier
 
 from .parameters import SPEC, TOPICS
 from .realtime import RealtimeStats  # noqa: F401 (also puma_sim.node.RealtimeStats)

@@ -7,9 +7,9 @@ docs/nodes.md's tables from it.
 import math
 
 from puma_description import kinematics
-from sm_speed_supervisor import validation
-from sm_speed_supervisor.params_check import (DIAGNOSTICS_PERIOD, LOCKSTEP_STALE_TIMEOUT, MODE, SAMPLE_TIME,
-                                              SERIALIZED_IO, START_BARRIER, Param, ParamSpec)
+from sm_runtime import validation
+from sm_runtime.params_check import (DIAGNOSTICS_PERIOD, LOCKSTEP_STALE_TIMEOUT, MODE, SAMPLE_TIME,
+                                     SERIALIZED_IO, START_BARRIER, Param, ParamSpec)
 
 
 def check_joint_names(names):

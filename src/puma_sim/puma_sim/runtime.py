@@ -18,8 +18,8 @@ import time
 import numpy as np
 
 from puma_description import kinematics
-from sm_speed_supervisor import validation
-from sm_speed_supervisor.liveness import seconds_to_ns
+from sm_runtime import validation
+from sm_runtime.liveness import seconds_to_ns
 
 from .plant import KinematicPlant
 from .realtime import RealtimeStats, TickSchedule, set_timer_slack_ns

@@ -1,8 +1,8 @@
-"""Input checks only the workspace's controller uses (pure Python), in the form of ``sm_speed_supervisor.validation``."""
+"""Input checks only the workspace's controller uses (pure Python), in the form of ``sm_runtime.validation``."""
 
 import math
 
-from sm_speed_supervisor.validation import Rejection
+from sm_runtime.validation import Rejection
 
 
 def check_scalar(value, *, name='value', low=-math.inf, high=math.inf):

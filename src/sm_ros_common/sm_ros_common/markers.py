@@ -6,7 +6,7 @@ so a 3D view (Foxglove) shows the actual and the reference end-effector paths to
 
 import numpy as np
 from geometry_msgs.msg import Point
-from sm_speed_supervisor import ros_io
+from sm_runtime import ros_io
 from visualization_msgs.msg import Marker
 
 #: The frame of every marker: the paper's base frame, the URDF's root link.

@@ -1,6 +1,6 @@
 """Helpers only the simulator and the controller nodes use: own schedules."""
 
-from sm_speed_supervisor import ros_io
+from sm_runtime import ros_io
 
 def spin_own_schedule(node, timeout_sec=0.05):
     """Like ``ros_io.spin``, but a node with a ``spin_loop(executor)`` method (the real-time simulator) runs it."""

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sm_ros_common.checks import check_scalar
-from sm_speed_supervisor.validation import REASONS
+from sm_runtime.validation import REASONS
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
 adversarial = st.sampled_from([0.0, -0.0, 1e6, -1e6, 5e-324, 1.7976931348623157e308, math.nan, -math.inf, math.inf])

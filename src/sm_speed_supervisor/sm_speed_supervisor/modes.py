@@ -17,7 +17,8 @@ while an input has more than one publisher (docs/safety.md).
 
 import time
 
-from .liveness import ConsumerHold, seconds_to_ns, stop_ramp
+from sm_runtime.liveness import ConsumerHold, seconds_to_ns, stop_ramp
+from .pairing import PAIR_TOPIC
 from .supervision import ConsumerCount, Supervision
 
 #: Shutdown: the ramp to 0 takes at most this long, s (a smaller max_deceleration is raised to fit).

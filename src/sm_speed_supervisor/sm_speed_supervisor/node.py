@@ -42,10 +42,10 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from . import ros_io, stream_io
+from sm_runtime import ros_io, stream_io
 from .pairing import INPUTS
 from .parameters import SPEC, TOPICS
-from .start_gate import parse_barrier
+from sm_runtime.start_gate import parse_barrier
 from .modes import runtime_class
 
 #: The inputs taken raw and decoded by joint_state_cdr, path_speed and supervisor_state sent as CDR bytes

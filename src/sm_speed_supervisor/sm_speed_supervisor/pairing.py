@@ -25,7 +25,7 @@ given clock reading is rejected (``stamp_window``) and never becomes the stamp o
 from dataclasses import dataclass, replace
 from typing import Any, Optional, Sequence
 
-from . import validation
+from sm_runtime import validation
 
 #: Pairs waiting for their other half are dropped beyond this many distinct stamps.
 MAX_PENDING = 64

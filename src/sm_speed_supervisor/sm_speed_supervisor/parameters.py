@@ -4,11 +4,11 @@ No rclpy: ``ros_io.declare_parameters`` declares ``SPEC`` on the node; ``tools/p
 the README's tables from it.
 """
 
-from . import validation
-from .liveness import DEFAULT_STALE_SAMPLES, DEFAULT_STOP_SAMPLES, MIN_STALE_SAMPLES, resolve_stale_timeout
+from sm_runtime import validation
+from sm_runtime.liveness import DEFAULT_STALE_SAMPLES, DEFAULT_STOP_SAMPLES, MIN_STALE_SAMPLES, resolve_stale_timeout
 from .pairing import JUMP_SAMPLES
-from .params_check import (DIAGNOSTICS_PERIOD, LOCKSTEP_STALE_TIMEOUT, MODE, REALTIME_TRIGGER, SAMPLE_TIME,
-                           START_BARRIER, Param, ParamSpec)
+from sm_runtime.params_check import (DIAGNOSTICS_PERIOD, LOCKSTEP_STALE_TIMEOUT, MODE, REALTIME_TRIGGER, SAMPLE_TIME,
+                                     START_BARRIER, Param, ParamSpec)
 from .supervisor import DEFAULT_SIGMA_BOUNDARY, DEFAULT_SIGMA_TOLERANCE, SWITCHING_LAWS, check_parameters
 
 

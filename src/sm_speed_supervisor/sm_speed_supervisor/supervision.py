@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from . import validation
-from .liveness import InputWatch, PeriodCheck, resolve_max_deceleration, resolve_stale_timeout, seconds_to_ns, stop_step
+from sm_runtime import validation
+from sm_runtime.liveness import InputWatch, PeriodCheck, resolve_max_deceleration, resolve_stale_timeout, seconds_to_ns, stop_step
 from .pairing import INPUT_BUDGET, INPUTS, PAIR_TOPIC, Half, InputBudget, StampPairer, time_base
 from .supervisor import SlidingModeSupervisor
 

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
-from sm_speed_supervisor import params_check
-from sm_speed_supervisor.params_check import MODE, START_BARRIER, Param, ParamSpec
+from sm_runtime import params_check
+from sm_runtime.params_check import MODE, START_BARRIER, Param, ParamSpec
 from sm_speed_supervisor.parameters import SPEC as SUPERVISOR
 
 def test_the_defaults_pass_their_own_spec():

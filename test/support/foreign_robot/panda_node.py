@@ -39,7 +39,7 @@ def main(argv=None):
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
 
-    from sm_speed_supervisor import ros_io
+    from sm_runtime import ros_io
     from support.foreign_robot.panda_core import JOINT_NAMES, PandaController, stack
     from support.waits import START_TIMEOUT, matched, spin_until
 

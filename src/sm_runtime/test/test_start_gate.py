@@ -1,10 +1,10 @@
-"""The lock-step start handshake's rules (sm_speed_supervisor.start_gate), without rclpy."""
+"""The lock-step start handshake's rules (sm_runtime.start_gate), without rclpy."""
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sm_speed_supervisor.start_gate import GateView, OutputGate, Role, StartHold, fully_qualified
+from sm_runtime.start_gate import GateView, OutputGate, Role, StartHold, fully_qualified
 
 CONTROLLER = Role('controller', '/joint_speed_saturated')
 GATE = OutputGate('/joint_states', (CONTROLLER,))

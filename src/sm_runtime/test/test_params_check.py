@@ -2,8 +2,8 @@
 
 import pytest
 
-from sm_speed_supervisor import params_check as pc
-from sm_speed_supervisor.params_check import ParamsError
+from sm_runtime import params_check as pc
+from sm_runtime.params_check import ParamsError
 
 
 def write(tmp_path, text, name='params.yaml'):

@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sm_speed_supervisor.validation import (REASONS, Freshness, InputMonitor, Rejection, check_names,
-                                            check_positive, check_vector)
+from sm_runtime.validation import (REASONS, Freshness, InputMonitor, Rejection, check_names,
+                                   check_positive, check_vector)
 
 NAMES = [f'j{i}' for i in range(6)]
 GOOD = [0.1, -0.2, 0.3, 0.0, 5.0, -1e3]
