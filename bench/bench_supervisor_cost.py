@@ -111,8 +111,13 @@ def bare_role():
 
     from sm_runtime import ros_io
 
+    from rclpy.node import Node
+
+    class BareNode(Node, ros_io.NodeLifecycle):   # what ros_io.spin asks of a node, as the supervisor has it
+        pass
+
     rclpy.init()
-    node = rclpy.create_node('bench_cost_bare')
+    node = BareNode('bench_cost_bare')
     pub = node.create_publisher(JointState, 'path_speed_stamped', ros_io.STREAM_QOS)
     halves = {}
 

@@ -67,7 +67,7 @@ def reference_markers(stamp_ns, path_marker, point):
     ])
 
 
-class KinematicControllerNode(Node):
+class KinematicControllerNode(Node, ros_io.NodeLifecycle):
     """Declares the parameters, creates the publishers, subscriptions and timers; ``self.runtime`` (the mode's
     ``runtime`` class) decides what each event does and answers through the methods below."""
 

@@ -65,7 +65,7 @@ def robot_markers(stamp_ns, link_points, ee_path):
     ])
 
 
-class PumaSimNode(Node):
+class PumaSimNode(Node, ros_io.NodeLifecycle):
     """Declares the parameters, creates the publishers, subscription and timers; ``self.runtime`` (the mode's
     ``runtime`` class) decides what each event does and answers through the methods below."""
 

@@ -7,10 +7,7 @@ may use it too (the workspace's simulator and controller do; what only they need
 
 import ast
 import gc
-import os
-import signal
 import sys
-import threading
 
 import rclpy
 import rclpy.logging
@@ -22,7 +19,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
-from sm_runtime.dds_profile import use_fastdds_profile
+from .dds_profile import use_fastdds_profile
+from .process import StopSignals, exit_if_stuck
 
 from . import params_check
 from .liveness import seconds_to_ns  # noqa: F401 (ros_io.seconds_to_ns for the nodes)
@@ -125,7 +123,7 @@ def spin(node, timeout_sec=0.05):
     """
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.experimental import EventsExecutor
-    executor = (SingleThreadedExecutor if getattr(node, 'timers_first', False) else EventsExecutor)(context=node.context)
+    executor = (SingleThreadedExecutor if node.timers_first else EventsExecutor)(context=node.context)
     executor.add_node(node)
     try:
         while ok(node):
@@ -135,29 +133,36 @@ def spin(node, timeout_sec=0.05):
         executor.shutdown()
 
 
-#: Signals ``run_node`` turns into a stop request; filled by its handler, polled by :func:`ok`.
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-_stop_requests = []
-#: After a stop, rclpy's shutdown rarely hangs (~1 in 170 runs): the process then exits anyway.
-SHUTDOWN_TIMEOUT = 5.0
+class NodeLifecycle:
+    """What :func:`run_node` and :func:`spin` ask of a node, with the defaults of a node that needs none
+    of it; every node of the workspace derives from it beside ``rclpy.node.Node``."""
+
+    #: :func:`spin` with the wait-set executor (timers before messages) instead of the EventsExecutor.
+    timers_first = False
+    #: Set True to end the spin loop (the controller at the end of the path).
+    done = False
+    #: The process exit code after a normal end.
+    exit_code = 0
+    #: Logged once, after the parameter checks (the effective parameters, namespace and topics).
+    startup_line = None
+
+    def close(self):
+        """Called once before ``destroy_node`` (a stop ramp, a last flush)."""
+
+
+#: The stop request of the running :func:`run_node` (SIGINT, SIGTERM), polled by :func:`ok`.
+_stop = StopSignals()
 
 
 def ok(node):
     """The node should keep spinning: rclpy is up, no stop signal came and the node is not ``done``."""
-    return not _stop_requests and rclpy.ok(context=node.context) and not getattr(node, 'done', False)
+    return not _stop and rclpy.ok(context=node.context) and not node.done
 
 
 def wants_help(args):
     """True if ``-h``/``--help`` stands as an argument of its own, also after ``--ros-args``."""
     args = sys.argv[1:] if args is None else list(args)[1:]
     return params_check.split_ros_args(args).wants_help
-
-
-def _request_stop(signum, _frame):
-    """First SIGINT/SIGTERM: stop spinning, then clean up; a second one ends the process at once."""
-    if _stop_requests:
-        os._exit(128 + signum)
-    _stop_requests.append(signum)
 
 
 def _read_params_args(args):
@@ -181,8 +186,8 @@ def _check_node_params(node, files, rules):
 def run_node(node_factory, args=None, help_text=None, spin=spin):
     """The Jazzy ``main()`` of ros2/demos: init, construct, spin, clean up; SIGINT and SIGTERM stop it.
 
-    Returns the process exit code: the node's ``exit_code`` attribute if any, else 0 (also after
-    SIGINT/SIGTERM). Bad input prints one ``error: ...`` line on stderr and returns 2: ROS arguments or a
+    ``node_factory`` builds a node that derives from :class:`NodeLifecycle`. Returns the process exit
+    code: the node's ``exit_code`` (also after SIGINT/SIGTERM). Bad input prints one ``error: ...`` line on stderr and returns 2: ROS arguments or a
     params file rcl refuses, a parameter name the node does not declare under its own key or in a
     ``-p`` rule, a ``ValueError`` from the constructor, or rclpy refusing a value outside its declared
     range or of the wrong type. A params file without an entry for the node is logged as a warning.
@@ -199,14 +204,10 @@ def run_node(node_factory, args=None, help_text=None, spin=spin):
         files, rules = _read_params_args(args)
     except params_check.ParamsError as exc:
         return _error(exc)
-    del _stop_requests[:]
-    in_main_thread = threading.current_thread() is threading.main_thread()  # signal.signal() needs it
-    previous = {s: signal.signal(s, _request_stop) for s in STOP_SIGNALS} if in_main_thread else {}
-    try:
+    global _stop
+    with StopSignals() as stop:
+        _stop = stop
         return _run(node_factory, args, spin, files, rules)
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
 
 
 def _run(node_factory, args, spin, files, rules):
@@ -222,27 +223,21 @@ def _run(node_factory, args, spin, files, rules):
     try:
         node = node_factory()
         _check_node_params(node, files, rules)
-        line = getattr(node, 'startup_line', None)
-        if line:
-            node.get_logger().info(line)
+        if node.startup_line:
+            node.get_logger().info(node.startup_line)
         gc.freeze()  # start-up's objects (modules, the node) are never scanned again: short collections
         spin(node)
-        code = getattr(node, 'exit_code', 0)
+        code = node.exit_code
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except (ValueError, ParameterException) as exc:  # ParamsError is a ValueError
         code = _error(exc)
     finally:
-        watchdog = threading.Timer(SHUTDOWN_TIMEOUT, os._exit, args=(code,))
-        watchdog.daemon = True
-        watchdog.start()
-        if node is not None:
-            close = getattr(node, 'close', None)
-            if close is not None:
-                close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-        watchdog.cancel()
+        with exit_if_stuck(lambda: code):
+            if node is not None:
+                node.close()
+                node.destroy_node()
+            rclpy.try_shutdown()
     return code
 
 

@@ -59,7 +59,7 @@ SOURCE_CHECK_PERIOD = 0.05
 STAMPED_NAMES = ('lambda',)
 
 
-class SupervisorNode(Node):
+class SupervisorNode(Node, ros_io.NodeLifecycle):
     """Declares the parameters, creates the publishers, subscriptions and timers; ``self.runtime`` (the mode's
     ``modes`` class) decides what each event does and answers through the methods below."""
 
