@@ -11,6 +11,8 @@ the launcher:
   down under :func:`exit_if_stuck` (its shutdown rarely hangs: ~1 in 170 runs).
 - :func:`own_arguments`: the command line without its ROS arguments, malformed ROS arguments
   reported as a usage error (exit 2); :func:`ros_arguments`: only those, for ``rclpy.init``.
+- :func:`interruptible`: a command that starts processes of its own (``sm_paper``, ``sm_fleet``)
+  takes SIGTERM as Ctrl-C, so its ``finally`` blocks stop them, and exits 130.
 - :func:`error_line`: the one ``PROG: error: ...`` line of a refused input.
 """
 
@@ -171,6 +173,25 @@ def ros_arguments(argv):
         elif inside:
             ros.append(arg)
     return ros
+
+
+def _interrupt(signum, _frame):
+    raise KeyboardInterrupt(signum)
+
+
+def interruptible(body, message):
+    """``body()`` with SIGTERM raising KeyboardInterrupt, as Ctrl-C does; returns its result, or after
+    either signal prints ``message`` on stderr and returns 130 (the ``finally`` blocks of ``body`` ran)."""
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if in_main_thread else None
+    try:
+        return body()
+    except KeyboardInterrupt:
+        print(message, file=sys.stderr, flush=True)
+        return 128 + signal.SIGINT
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 def error_line(prog, message, stream=None):

@@ -103,3 +103,22 @@ def test_the_wakeup_pipe_is_closed_on_exit():
     assert stop.fileno is None
     with pytest.raises(OSError):
         os.fstat(fd)
+
+
+def test_interruptible_takes_sigterm_as_ctrl_c_and_runs_the_finally_blocks():
+    code = textwrap.dedent('''
+        import sys, threading
+        from sm_runtime.process import interruptible
+        def body():
+            try:
+                print('running', flush=True)
+                threading.Event().wait()
+            finally:
+                print('stopped what it started', flush=True)
+        sys.exit(interruptible(body, 'prog: interrupted'))
+    ''')
+    proc = subprocess.Popen([sys.executable, '-c', code], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout.readline() == 'running\n'
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate()
+    assert proc.returncode == 130 and out == 'stopped what it started\n' and err == 'prog: interrupted\n'

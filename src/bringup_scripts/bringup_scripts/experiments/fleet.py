@@ -17,7 +17,6 @@ import argparse
 import json
 import os
 import shutil
-import signal
 import sys
 import time
 from dataclasses import dataclass
@@ -30,6 +29,7 @@ from sm_launch.domains import domain_for_run, release
 from sm_launch.process import LaunchError, ProcessGroup, graph_environment
 from sm_launch.runner import DEFAULT_STALL_TIMEOUT, StallWatchdog, start_all, stopped_processes
 from sm_launch.yaml_launch import find_launch_file
+from sm_runtime.process import interruptible
 
 from .bag_analysis import describe_incomplete, trace_from_bag
 from .graph import RECORD_DEPTH, launch_arguments, node_parameters, start_barrier
@@ -192,20 +192,9 @@ def parse_args(argv):
     return parser.parse_args(argv)
 
 
-def _interrupt(signum, _frame):
-    raise KeyboardInterrupt(signum)
-
-
 def main(argv=None):
     """sm_fleet; SIGTERM is Ctrl-C: the fleet's processes are stopped before it exits 130."""
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        return _main(sys.argv[1:] if argv is None else argv)
-    except KeyboardInterrupt:
-        print("sm_fleet: interrupted: the fleet's processes were stopped", file=sys.stderr)
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    return interruptible(lambda: _main(sys.argv[1:] if argv is None else argv), "sm_fleet: interrupted: the fleet's processes were stopped")
 
 
 def _main(argv):

@@ -9,18 +9,18 @@ import dataclasses
 import json
 import math
 import os
-import signal
 import sys
 import time
 
 import numpy as np
+from sm_launch.runner import DEFAULT_STALL_TIMEOUT
+from sm_runtime.process import interruptible
 from sm_speed_supervisor.supervisor import SWITCHING_LAWS
 
 from . import report
 from .bag_analysis import EXIT_INCOMPLETE, describe_incomplete
 from .scenarios import CASES, SCENARIOS, select
 from .trace import summarize
-from sm_launch.runner import DEFAULT_STALL_TIMEOUT
 
 
 def stop_intervals(trace, threshold=1e-3):
@@ -277,20 +277,9 @@ def option_error(args):
     return None
 
 
-def _interrupt(signum, _frame):
-    raise KeyboardInterrupt(signum)
-
-
 def main(argv=None):
     """sm_paper; SIGTERM is Ctrl-C: the run's processes are stopped (the bag closed) before it exits 130."""
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        return _main(argv)
-    except KeyboardInterrupt:
-        print('sm_paper: interrupted: the run\'s processes were stopped', file=sys.stderr)
-        return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    return interruptible(lambda: _main(argv), "sm_paper: interrupted: the run's processes were stopped")
 
 
 def _main(argv=None):
