@@ -422,7 +422,7 @@ def test_foxy_talker_replays_all_20_and_sm_info_agrees(tmp_path, form, listener,
 
 
 def test_a_bag_holding_less_than_its_metadata_says_is_refused_or_played_with_allow_short(
-        tmp_path, listener, module_ros_domain):
+        tmp_path, listener, module_ros_domain, one_line):
     path = foxy_talker_bag(tmp_path / 'short', topic_count=TALKER_N + 2)
     line = one_line([path], 1)
     assert f'/topic: {TALKER_N} messages read, metadata.yaml says {TALKER_N + 2}' in line, line
@@ -454,7 +454,7 @@ def _tool(module, *argv):
                           capture_output=True, text=True, timeout=START_TIMEOUT)
 
 
-def test_split_bag_whose_metadata_lost_a_file_names_it(tmp_path):
+def test_split_bag_whose_metadata_lost_a_file_names_it(tmp_path, one_line):
     path = split_bag(tmp_path / 'split')
     meta = _metadata(path)
     info = meta['rosbag2_bagfile_information']
@@ -468,7 +468,7 @@ def test_split_bag_whose_metadata_lost_a_file_names_it(tmp_path):
     assert info_run.returncode == 1 and info_run.stderr.count('error:') == 1 and lost in info_run.stderr
 
 
-def test_metadata_listing_a_missing_file_is_one_line_in_every_consumer(tmp_path):
+def test_metadata_listing_a_missing_file_is_one_line_in_every_consumer(tmp_path, one_line):
     path = split_bag(tmp_path / 'split')
     missing = sorted(path.glob('*.mcap'))[3]
     missing.unlink()

@@ -113,7 +113,7 @@ def test_standalone_venv_holds_the_product_and_no_other_workspace_package(standa
     proc = run([str(venv / 'bin' / 'python'), '-c', probe], env, cwd, timeout=120)
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert Path(result['file']).resolve().is_relative_to(venv.resolve()), result['file']
-    assert {'node', 'supervisor', 'validation', 'ros_io'} <= set(result['modules'])
+    assert {'node', 'supervisor', 'supervision', 'modes', 'parameters'} <= set(result['modules'])
     assert result['importable'] == [] and result['loaded'] == []
     assert (venv / 'bin' / PRODUCT).is_file()
     # The wheel's data_files: the ament index marker, package.xml and the params files.

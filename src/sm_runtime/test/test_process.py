@@ -62,6 +62,7 @@ def test_a_launcher_counts_repeated_signals_instead_of_exiting():
 def test_outside_the_main_thread_nothing_is_installed():
     import threading
     seen = []
+    before = signal.getsignal(signal.SIGINT)    # SIG_IGN under a shell's background job
 
     def body():
         with StopSignals() as stop:
@@ -69,7 +70,7 @@ def test_outside_the_main_thread_nothing_is_installed():
     thread = threading.Thread(target=body)
     thread.start()
     thread.join()
-    assert seen == [([], None, signal.default_int_handler)]
+    assert seen == [([], None, before)]
 
 
 def test_a_stuck_block_ends_the_process_with_the_exit_code_it_had():
