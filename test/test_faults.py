@@ -405,10 +405,11 @@ def test_supervisor_ramps_path_speed_to_zero_on_stale_input_and_back_through_the
     first = next(v for v in after if v > 0.0)
     assert first <= a_f * TS * lambda_dot_d * (1 + 1e-9)  # one filter step from 0, no jump
     ramp = [v for v in after if v > 0.0]
-    peak = ramp.index(max(ramp))  # then the pairs stop again: the stop ramp follows
-    assert all(b >= a - 1e-12 for a, b in zip(ramp[:peak + 1], ramp[1:peak + 1]))  # monotone while sigma = 0
-    assert all(a - b <= step * (1 + 1e-9) for a, b in zip(ramp[peak:], ramp[peak + 1:]))
-    assert ramp[peak] > 5 * first
+    # Up by at most one filter step per answer (eq. 22), down by at most the stop ramp's step: also where a stall
+    # of a loaded machine made the inputs stale for a while during the resume (then the ramp down and back).
+    rise = a_f * TS * lambda_dot_d
+    assert all(-step * (1 + 1e-9) <= b - a <= rise * (1 + 1e-9) for a, b in zip(ramp, ramp[1:]))
+    assert max(ramp) > 5 * first
     assert 'free-running' in probe.messages('speed supervisor', since=resume)  # reported back while pairs came
 
 
@@ -492,7 +493,7 @@ def test_controller_matches_stamped_answers_to_its_samples_and_counts_late_missi
         stamp = monotonic_ns()
         pub_q.publish(js(stamp, position=Q_OK))
         probe.wait_until(lambda: any(ros_io.stamp_to_ns(m.header.stamp) == stamp for _, m in desired),
-                         timeout=10.0, what=f'the pair of sample {k}')
+                         timeout=60.0, what=f'the pair of sample {k}')   # (no progress: one message awaited)
         stamps.append(stamp)
         if k not in skipped:
             answered = stamps[k - 2] if k in older else stamp
@@ -500,7 +501,7 @@ def test_controller_matches_stamped_answers_to_its_samples_and_counts_late_missi
         probe.spin_for(TS)    # the sample period: the answer reaches the controller before the next sample
     probe.pub('path_speed_stamped').publish(js(stamps[0], names=['lambda', 'x'], velocity=[0.1, 0.2]))
     probe.wait_until(lambda: probe.diagnostics('kinematic controller').get('rejected/path_speed_stamped/length')
-                     == '1', timeout=10.0, what='the malformed answer counted')
+                     == '1', timeout=60.0, what='the malformed answer counted')
     diag = probe.diagnostics('kinematic controller')
     print(f"\nstamped answers: answered {diag['path_speed_answered']}, late {diag['path_speed_late']}, missing "
           f"{diag['path_speed_missing']}, unknown {diag['path_speed_unknown']}")

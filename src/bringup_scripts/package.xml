@@ -16,6 +16,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>sm_bag</exec_depend>
   <exec_depend>sm_launch</exec_depend>
+  <exec_depend>sm_runtime</exec_depend>
   <exec_depend>sm_speed_supervisor</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
