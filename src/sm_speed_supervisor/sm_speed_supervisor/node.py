@@ -33,6 +33,7 @@ an ERROR in /diagnostics; real time decodes at most ``pairing.INPUT_BUDGET`` inp
 spins the wait-set executor (due timers first), so a flood costs freshness, never the schedule.
 """
 
+import importlib
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -41,10 +42,11 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import SetBool
 
 from . import ros_io, stream_io
 from .pairing import INPUTS
-from .parameters import SPEC, TOPICS
+from .parameters import OVERRIDE_TYPES, SPEC, TOPICS
 from .start_gate import parse_barrier
 from .modes import runtime_class
 
@@ -86,6 +88,7 @@ class SupervisorNode(Node):
         input_qos = ros_io.NEWEST_QOS if self.runtime.budgeted else ros_io.STREAM_QOS
         self.decoders = [stream_io.JointStateDecoder() for _ in INPUTS]  # one per stream: each caches its names
         self.input_subs = [self.input_subscription(topic, i, input_qos) for i, topic in enumerate(INPUTS)]
+        self.override_inputs(p['override_type'])
         # Lock-step: the first answer waits until the controller (the node that publishes our first input)
         # subscribes to path_speed and every listed subscriber is matched (docs/startup.md). The pair came
         # from it, so its reader exists; none after CONTROLLER_WAIT_S: inputs and answers are split between
@@ -142,6 +145,23 @@ class SupervisorNode(Node):
     def on_input(self, msg, index):
         """:param msg: joint_state_cdr.JointStateData (``stream_io.from_message`` of a JointState message)"""
         self.runtime.on_input(msg, index)
+
+    def override_inputs(self, type_name):
+        """The operator's ``speed_override`` (of ``type_name``), ``speed_override_stamped`` and ``~/pause``."""
+        package, _, name = type_name.split('/')
+        field = OVERRIDE_TYPES[type_name]
+        msg_type = getattr(importlib.import_module(f'{package}.msg'), name)  # control_msgs: optional
+        self.create_subscription(msg_type, 'speed_override', lambda m: self.runtime.on_override(getattr(m, field)),
+                                 ros_io.STREAM_QOS)
+        self.create_subscription(JointState, 'speed_override_stamped',
+                                 lambda m: self.runtime.on_override_stamped(stream_io.from_message(m)),
+                                 ros_io.STREAM_QOS)
+        self.create_service(SetBool, '~/pause', self.on_pause)
+
+    def on_pause(self, request, response):
+        response.message = self.runtime.set_paused(request.data)
+        response.success = True
+        return response
 
     def count_sources(self):
         """The publishers of each input, from the graph cache (the runtime reacts to more than one)."""

@@ -4,11 +4,14 @@ No rclpy: ``ros_io.declare_parameters`` declares ``SPEC`` on the node; ``tools/p
 the README's tables from it.
 """
 
+import importlib.util
+
 from . import validation
 from .liveness import DEFAULT_STALE_SAMPLES, DEFAULT_STOP_SAMPLES, MIN_STALE_SAMPLES, resolve_stale_timeout
 from .pairing import JUMP_SAMPLES
 from .params_check import (DIAGNOSTICS_PERIOD, LOCKSTEP_STALE_TIMEOUT, MODE, REALTIME_TRIGGER, SAMPLE_TIME,
                            START_BARRIER, Param, ParamSpec)
+from .supervision import DEFAULT_OVERRIDE_RISE_S
 from .supervisor import DEFAULT_SIGMA_BOUNDARY, DEFAULT_SIGMA_TOLERANCE, SWITCHING_LAWS, check_parameters
 
 
@@ -17,6 +20,16 @@ def check_joint_names(names):
     could never match a pair)."""
     if list(names) not in ([], ['']):
         validation.check_names('joint_names', names)
+
+
+#: ``override_type``: the message types ``speed_override`` takes, and the field that holds s.
+OVERRIDE_TYPES = {'std_msgs/msg/Float64': 'data', 'control_msgs/msg/SpeedScalingFactor': 'factor'}
+
+
+def check_override_type(value):
+    """control_msgs is optional (a system ROS 2 has it, the PyPI wheels do not)."""
+    if value.startswith('control_msgs/') and importlib.util.find_spec('control_msgs') is None:
+        raise ValueError(f'override_type {value} needs control_msgs, which is not installed here')
 
 
 def check_supervisor(values):
@@ -38,9 +51,14 @@ SPEC = ParamSpec([
     Param('stale_timeout', 0.0, 'realtime: no pair for this long (s) is stale: the path speed ramps to 0 '
           f'(max_deceleration); 0 means {DEFAULT_STALE_SAMPLES} x sample_time; else must be > '
           f'{MIN_STALE_SAMPLES} x sample_time', range=(0.0, 60.0)),
-    Param('max_deceleration', 0.0, 'realtime: the path speed falls at most this fast when the node stops it '
-          '(stale input, shutdown), path units/s^2; 0 means lambda_dot_d / '
+    Param('max_deceleration', 0.0, 'the path speed falls at most this fast when the node stops it (realtime: '
+          'stale input, shutdown; both modes: the speed override and ~/pause), path units/s^2; 0 means lambda_dot_d / '
           f'({DEFAULT_STOP_SAMPLES} x sample_time) (a stop in {DEFAULT_STOP_SAMPLES} samples)', range=(0.0, 1e12)),
+    Param('override_acceleration', 0.0, 'the speed override raises lambda_dot_d * s at most this fast, path '
+          f'units/s^2 (docs/override.md); 0 means lambda_dot_d / {DEFAULT_OVERRIDE_RISE_S:g} s', range=(0.0, 1e12)),
+    Param('override_type', 'std_msgs/msg/Float64', 'the message type of speed_override; '
+          "'control_msgs/msg/SpeedScalingFactor' (its factor) where control_msgs is installed (untested here)",
+          choices=tuple(OVERRIDE_TYPES), read_only=True, validator=check_override_type),
     LOCKSTEP_STALE_TIMEOUT,
     Param('stamp_window', 0.0, 'realtime, opt-in: inputs stamped farther than this (s) from the steady, the '
           'system and the ROS clock are rejected (stamp_window), the WARN says which time base the stamps seem '
@@ -67,6 +85,10 @@ SPEC = ParamSpec([
 
 TOPICS = [('sub', 'joint_speed_desired', 'sensor_msgs/msg/JointState (velocity = q_dot_d)'),
           ('sub', 'joint_speed_saturated', 'sensor_msgs/msg/JointState (velocity = q_dot_ds)'),
+          ('sub', 'speed_override', "std_msgs/msg/Float64 (the operator's s in [0, 1]; override_type)"),
+          ('sub', 'speed_override_stamped', "sensor_msgs/msg/JointState (name ['speed_override'], position = [s], "
+           'in force from the pair of its stamp)'),
+          ('srv', '~/pause', 'std_srvs/srv/SetBool (true: s ramps to 0; false: back)'),
           ('pub', 'path_speed', 'std_msgs/msg/Float64 (lambda_dot, 1/s)'),
           ('pub', 'path_speed_stamped', "sensor_msgs/msg/JointState (stamp of the answered pair, name ['lambda'], "
            'velocity = [lambda_dot])'),

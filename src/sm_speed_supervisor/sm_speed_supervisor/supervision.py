@@ -11,10 +11,15 @@ import numpy as np
 
 from . import validation
 from .liveness import InputWatch, PeriodCheck, resolve_max_deceleration, resolve_stale_timeout, seconds_to_ns, stop_step
+from .override import STAMPED_NAME, SpeedOverride, check_override
 from .pairing import INPUT_BUDGET, INPUTS, PAIR_TOPIC, Half, InputBudget, StampPairer, time_base
 from .supervisor import SlidingModeSupervisor
 
 OK, WARN, ERROR = 0, 1, 2  # diagnostic_msgs/DiagnosticStatus levels
+#: The topics of the operator's override (their rejections are counted under these names).
+OVERRIDE_TOPIC, OVERRIDE_STAMPED_TOPIC = 'speed_override', 'speed_override_stamped'
+#: override_acceleration 0: s rises from 0 to 1 in this long, s (slow beside the filter, so eq. 22 keeps up).
+DEFAULT_OVERRIDE_RISE_S = 2.0
 #: Consumers are recounted this often (steady clock) while some subscriber is not a known consumer: a
 #: node's publishers may reach the graph cache after its subscription matched.
 CONSUMER_RECOUNT_NS = 50_000_000
@@ -108,6 +113,7 @@ class Supervision:
         self.period_check = PeriodCheck(seconds_to_ns(p['sample_time']))
         self.budget = InputBudget(*INPUT_BUDGET) if self.budgeted else None
         self.input_publishers = {topic: 0 for topic in INPUTS}
+        self.override = SpeedOverride()
         self.pairs = self.sliding_pairs = self.window_pairs = 0
         self.state_names = None
         self.state_decimation = 1
@@ -127,7 +133,7 @@ class Supervision:
         self.core.lambda_dot_d = float(values['lambda_dot_d'])
         self.core.sigma_tolerance = float(values['sigma_tolerance'])
         self.live = {k: float(values[k]) for k in ('max_deceleration', 'lockstep_stale_timeout', 'input_limit',
-                                                   'stamp_window')}
+                                                   'stamp_window', 'override_acceleration')}
         self.live['stale_timeout'] = resolve_stale_timeout(values['stale_timeout'], self.core.sample_time)
 
     def stale_timeout_ns(self):
@@ -138,6 +144,43 @@ class Supervision:
 
     def max_deceleration(self):
         return resolve_max_deceleration(self.live['max_deceleration'], self.core.lambda_dot_d, self.core.sample_time)
+
+    def override_acceleration(self):
+        """How fast the override raises lambda_dot_d * s at most, path units/s^2 (0: DEFAULT_OVERRIDE_RISE_S to full)."""
+        value = self.live['override_acceleration']
+        return value if value > 0.0 else self.core.lambda_dot_d / DEFAULT_OVERRIDE_RISE_S
+
+    # the operator's override ---------------------------------------------------------------------
+    def on_override(self, value):
+        """A ``speed_override`` value: in force from the next answer, or rejected (counted)."""
+        rejection = check_override(value)
+        if rejection is not None:
+            self.monitor.reject(OVERRIDE_TOPIC, rejection)
+            return
+        self.override.command(float(value))
+
+    def on_override_stamped(self, msg):
+        """A ``speed_override_stamped`` JointState (name [speed_override], position [s]): in force from the answer
+        to the first pair stamped at or after its stamp."""
+        rejection = validation.check_vector(msg.position, msg.name, field='position', expected_names=[STAMPED_NAME])
+        rejection = rejection or check_override(msg.position[0])
+        if rejection is not None:
+            self.monitor.reject(OVERRIDE_STAMPED_TOPIC, rejection)
+            return
+        self.override.command(float(msg.position[0]), msg.stamp_ns, self.answer_stamp_ns if self.pairs else None)
+
+    def set_paused(self, paused):
+        """``~/pause``: s ramps to 0 (True) or back to the commanded value (False); returns the reply's message."""
+        self.override.pause(paused)
+        self.log.info(f'{"paused" if paused else "resumed"}: the speed override ramps to {self.override.target:.4g}')
+        return f'speed override ramps to {self.override.target:.4g}'
+
+    def with_override(self, lambda_dot):
+        """``lambda_dot = f_SM * lambda_dot_d * s``: s takes this answer's step toward its target."""
+        scale = self.core.sample_time / self.core.lambda_dot_d
+        s = self.override.step(self.answer_stamp_ns, self.max_deceleration() * scale,
+                               self.override_acceleration() * scale)
+        return lambda_dot * s
 
     # inputs ------------------------------------------------------------------------------------
     def take_input(self):
@@ -192,7 +235,9 @@ class Supervision:
         self.window_pairs += 1
         self.sliding_pairs += u == 0.0
         if self.event_driven:
-            self.publish_path_speed(lambda_dot)
+            lambda_dot = self.publish_path_speed(lambda_dot)
+        else:
+            lambda_dot *= self.override.s  # the s in force (the tick takes the next step)
         if (self.pairs - 1) % self.state_decimation:
             return
         if self.state_names is None or len(self.state_names) != 3 + len(desired.velocity):
@@ -208,7 +253,10 @@ class Supervision:
         return False
 
     def publish_path_speed(self, lambda_dot):
+        """Publish ``lambda_dot`` (f_SM * lambda_dot_d) scaled by the override; returns the value sent."""
+        lambda_dot = self.with_override(lambda_dot)
         self.out.path_speed(lambda_dot, self.answer_stamp_ns, self.stamped_first)
+        return lambda_dot
 
     def checked(self, lambda_dot):
         """Last guard before publishing: lambda_dot in [0, lambda_dot_d] and finite, else stop."""
@@ -287,6 +335,8 @@ class Supervision:
             return ERROR, 'stale input'
         if self.pairs == 0:
             return WARN, 'waiting for joint speeds'
+        if self.override.paused:
+            return WARN, 'paused'
         if self.period_check.mismatch:
             return WARN, 'sample_time mismatch'
         if self.core.lambda_dot <= 1e-6 * self.core.lambda_dot_d:
@@ -312,7 +362,7 @@ class Supervision:
                   ('publishers', ' '.join(f'{t}={n}' for t, n in self.input_publishers.items())),
                   ('input_age_s', 'none' if age is None else f'{age / 1e9:.4f}'),
                   ('input_period_s', 'none' if median is None else f'{median / 1e9:.6g}'),
-                  ('sample_time_s', self.core.sample_time)]
+                  ('sample_time_s', self.core.sample_time)] + self.override.key_values()
         self.out.diagnostics(level, message, values + self.monitor.key_values())
         self.sliding_pairs = self.window_pairs = 0
 

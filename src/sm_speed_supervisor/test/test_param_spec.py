@@ -30,6 +30,7 @@ def test_a_value_the_spec_refuses_is_named_with_what_is_allowed(values, says):
 
 def test_live_is_every_parameter_that_is_not_read_only():
     assert SUPERVISOR.live == ('a_f', 'lambda_dot_d', 'sigma_tolerance', 'stale_timeout', 'max_deceleration',
+                               'override_acceleration',
                                'lockstep_stale_timeout', 'stamp_window', 'input_limit')
 
 

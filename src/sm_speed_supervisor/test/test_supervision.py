@@ -226,3 +226,68 @@ def test_a_live_change_reaches_the_core_and_the_watchdog():
     runtime.set_live(dict(live, a_f=50.0, stale_timeout=0.5))
     assert runtime.core.a_f == 50.0
     assert [t.timer_period_ns for t in timers.made] == [1_000_000, 250_000_000]
+
+
+# the operator's speed override ---------------------------------------------------------------
+def override_message(stamp_ns, value, names=('speed_override',)):
+    return JointStateData(stamp_ns, '', list(names), np.asarray([value], dtype=float), np.zeros(0), np.zeros(0))
+
+
+@pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
+def test_the_override_scales_the_path_speed_within_the_rate_bounds(mode):
+    runtime, out, _, _ = make(mode, max_deceleration=50.0, override_acceleration=10.0)
+    for k in range(200):
+        pair(runtime, k)
+    assert out.speeds[-1][0] == pytest.approx(2.0, rel=1e-6)  # f_SM at 1, s = 1
+    runtime.on_override(0.3)
+    for k in range(200, 400):
+        pair(runtime, k)
+    speeds = [v for v, _ in out.speeds]
+    steps = np.diff(speeds[199:])
+    assert steps.min() >= -50.0 * TS - 1e-12 and speeds[-1] == pytest.approx(0.6, rel=1e-6)
+    runtime.on_override(1.0)
+    for k in range(400, 800):
+        pair(runtime, k)
+    steps = np.diff([v for v, _ in out.speeds][399:])
+    assert steps.max() <= 10.0 * TS + 1e-12 and out.speeds[-1][0] == pytest.approx(2.0, rel=1e-6)
+    runtime.publish_diagnostics()
+    assert out.diag[-1][2]['speed_override'] == pytest.approx(1.0)
+
+
+def test_lockstep_override_by_stamp_gives_the_same_numbers_whenever_the_message_arrives():
+    def run(arrival_k):
+        runtime, out, _, _ = make()
+        for k in range(300):
+            if k == arrival_k:
+                runtime.on_override_stamped(override_message(150 * 1_000_000, 0.3))
+            pair(runtime, k)
+        return [v for v, _ in out.speeds]
+    early, late = run(0), run(149)
+    assert early == late and early[149] > early[150] and early[-1] == pytest.approx(0.6, rel=1e-6)
+
+
+def test_bad_override_values_are_rejected_counted_and_change_nothing():
+    runtime, out, _, _ = make()
+    for value in (1.2, -0.1, float('nan')):
+        runtime.on_override(value)
+    runtime.on_override_stamped(override_message(0, 0.5, names=('other',)))
+    runtime.on_override_stamped(override_message(0, float('inf')))
+    for k in range(100):
+        pair(runtime, k)
+    assert runtime.override.s == 1.0 and runtime.monitor.total == 5
+    kv = dict(runtime.monitor.key_values())
+    assert kv['rejected/speed_override/magnitude'] == '2' and kv['rejected/speed_override_stamped/names'] == '1'
+
+
+def test_pause_ramps_the_path_speed_to_zero_and_resume_brings_it_back():
+    runtime, out, _, _ = make()
+    for k in range(100):
+        pair(runtime, k)
+    runtime.set_paused(True)
+    for k in range(100, 300):
+        pair(runtime, k)
+    assert out.speeds[-1][0] == 0.0 and runtime.status()[1] == 'paused'
+    runtime.set_paused(False)
+    for k in range(300, 3000):
+        pair(runtime, k)
+    assert out.speeds[-1][0] == pytest.approx(2.0, rel=1e-6) and runtime.status()[1] != 'paused'
