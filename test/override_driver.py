@@ -1,15 +1,17 @@
 """The operator of the override tests: steps the supervisor's speed override when the loop's sample counter passes given k.
 
-The counter is the sample of the newest ``supervisor_state`` (stamp / Ts). Each ``--step K:VALUE`` is sent
+The counter is the sample of the newest ``supervisor_state``: stamp / Ts in lock-step, the number of
+answers received in real time (where the simulator may skip samples). Each ``--step K:VALUE`` is sent
 once the counter has passed K (real time: on ``speed_override``, std_msgs/Float64) or, with
 ``--stamped`` (lock-step), ahead of time on ``speed_override_stamped`` stamped with sample K, so the
 supervisor applies it at exactly that sample however late the message travels; ``--step K:pause`` and
 ``--step K:resume`` call ``~/pause`` (std_srvs/SetBool) once the counter has passed K. An entry is sent
 only after the previous one is seen in force (lambda_dot = f_SM * lambda_dot_d * s, from supervisor_state;
-paused: lambda_dot = 0), so the schedule follows the loop, not the wall clock.
+paused: lambda_dot = 0), so the schedule follows the loop, not the wall clock; whether the last one
+comes into force the test reads from the bag.
 
-After each entry it writes ``{"sent": [[K, action, counter when sent], ...], "pause_replies": [...],
-"done": bool}`` to ``--report``; it exits 0 once the last entry is in force, 1 when signalled before.
+After each entry it writes ``{"sent": [[K, action, counter when sent, newest stamp then], ...],
+"pause_replies": [...], "done": bool}`` to ``--report``; it exits 0 once the last entry is sent (acknowledged, its reply received), 1 when signalled before.
 Not a test module (pytest collects only test_*.py).
 """
 
@@ -39,6 +41,7 @@ def main(argv=None):
         signal.signal(sig, lambda signum, _frame: stop.append(signum))
 
     import rclpy
+    from rclpy.duration import Duration
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from rclpy.signals import SignalHandlerOptions
@@ -56,14 +59,16 @@ def main(argv=None):
     stamped = node.create_publisher(JointState, 'speed_override_stamped', qos)
     pause = node.create_client(SetBool, f'{args.supervisor}/pause')
     sample_ns = int(round(args.sample_time * 1e9))
-    latest = {'k': -1, 'f_sm': 0.0, 'lambda_dot': 0.0}
+    latest = {'k': -1, 'stamp_ns': -1, 'f_sm': 0.0, 'lambda_dot': 0.0}
     report = {'sent': [], 'pause_replies': [], 'done': False}
     replies = []
 
     def on_state(msg):
-        k = (msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec) // sample_ns
-        if k > latest['k'] and len(msg.position) >= 3:
-            latest.update(k=k, f_sm=msg.position[0], lambda_dot=msg.position[2])
+        stamp_ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        if stamp_ns > latest['stamp_ns'] and len(msg.position) >= 3:
+            # Lock-step stamps are k * Ts; real time, a sample may be skipped: the answers are counted.
+            k = stamp_ns // sample_ns if args.stamped else latest['k'] + 1
+            latest.update(k=k, stamp_ns=stamp_ns, f_sm=msg.position[0], lambda_dot=msg.position[2])
 
     node.create_subscription(JointState, 'supervisor_state', on_state, qos)
 
@@ -85,7 +90,7 @@ def main(argv=None):
             stamped.publish(msg)
         else:
             plain.publish(Float64(data=float(action)))
-        report['sent'].append([k, action, latest['k']])
+        report['sent'].append([k, action, latest['k'], latest['stamp_ns']])
 
     def write():
         report['pause_replies'] = list(replies)
@@ -107,7 +112,9 @@ def main(argv=None):
                 commanded = action if action not in ('pause', 'resume') else commanded
                 index += 1
                 write()
-        elif latest['k'] >= steps[-1][0] and in_force(steps[-1][1], commanded):
+        elif len(replies) == sum(action in ('pause', 'resume') for _, action in steps):
+            for publisher in (plain, stamped):  # every reader has the last command before this process goes
+                publisher.wait_for_all_acked(Duration(seconds=10.0))
             report['done'] = True
             write()
             break
