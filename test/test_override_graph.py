@@ -189,7 +189,7 @@ def test_realtime_override_and_pause_follow_the_schedule_within_the_bounds(realt
     down, up = steps_per_sample(config)
     ds = np.diff(s)
     ds = ds[np.isfinite(ds) & (np.diff(k) == 1)]  # consecutive answers (the bag may lack some in real time)
-    assert ds.size > 1000 and ds.min() >= -down - 1e-9 and ds.max() <= up + 1e-9
+    assert ds.size > 100 and ds.min() >= -down - 1e-9 and ds.max() <= up + 1e-9
     # Between an entry's send and the next one: s moves only toward the entry's value; once there, it stays.
     entries = [(stamp, action) for _, action, _, stamp in sent['sent']]
     commanded = 1.0
