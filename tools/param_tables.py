@@ -21,13 +21,17 @@ def parameter_table(module):
     return module.SPEC.table()
 
 
+#: The tables' word for each TOPICS direction (a service is served by the node).
+DIRECTIONS = {'sub': 'in', 'pub': 'out', 'srv': 'service'}
+
+
 def topic_table(module):
-    """``TOPICS`` entries ``(sub|pub, name, 'pkg/msg/Type (content)')`` as a table."""
+    """``TOPICS`` entries ``(sub|pub|srv, name, 'pkg/msg/Type (content)')`` as a table."""
     lines = ['| direction | topic | type | content |', '|---|---|---|---|']
     for direction, name, text in module.TOPICS:
         msg_type, _, content = text.partition(' ')
         content = content.strip().removeprefix('(').removesuffix(')').replace('|', '\\|')
-        lines.append(f'| {"in" if direction == "sub" else "out"} | `{name}` | `{msg_type}` | {content or "—"} |')
+        lines.append(f'| {DIRECTIONS[direction]} | `{name}` | `{msg_type}` | {content or "—"} |')
     return '\n'.join(lines)
 
 
