@@ -23,6 +23,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sm_speed_supervisor = sm_speed_supervisor.node:main',
+            'sm_speed_supervisor_managed = sm_speed_supervisor.managed_node:main',
         ],
     },
 )

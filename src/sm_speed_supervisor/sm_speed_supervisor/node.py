@@ -61,19 +61,20 @@ SOURCE_CHECK_PERIOD = 0.05
 STAMPED_NAMES = ('lambda',)
 
 
-class SupervisorNode(Node):
-    """Declares the parameters, creates the publishers, subscriptions and timers; ``self.runtime`` (the mode's
-    ``modes`` class) decides what each event does and answers through the methods below."""
+class SupervisorWiring:
+    """What both variants of the node (plain and managed) create: :meth:`wire` builds the publishers,
+    subscriptions, service and timers; ``self.runtime`` (the mode's ``modes`` class) decides what each
+    event does and answers through the methods below."""
 
-    def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
-        super().__init__('sm_speed_supervisor', **kwargs)
-        p = ros_io.declare_parameters(self, SPEC)
+    runtime = None
+
+    def wire(self, p):
+        """Create everything from the checked parameters ``p``."""
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.system = Clock(clock_type=ClockType.SYSTEM_TIME)
         self.mode = p['mode']
         self.runtime = runtime_class(p['mode'], p['realtime_trigger'])(
             p, self, self.get_logger(), lambda: self.steady.now().nanoseconds)
-        ros_io.watch_parameters(self, SPEC, self.runtime.set_live)
         self.timers_first = self.runtime.budgeted  # ros_io.spin: the wait-set executor
 
         qos = ros_io.writer_qos(p['mode'])
@@ -169,6 +170,10 @@ class SupervisorNode(Node):
         self.runtime.set_publishers({t: self.count_publishers(s.topic_name) for t, s in subs.items()},
                                     {t: s.topic_name for t, s in subs.items()})
 
+    def set_live(self, values):
+        if self.runtime is not None:  # (managed: not before configure)
+            self.runtime.set_live(values)
+
     # supervision.Outputs -----------------------------------------------------------------------
     def publish(self, pub, msg):
         """Publish, or (lock-step, before the start handshake holds) keep it for then."""
@@ -226,8 +231,18 @@ class SupervisorNode(Node):
 
     def close(self):
         """Shutdown (run_node): real time, the path speed ramps to 0 before the node goes; lock-step, what was
-        sent reaches every reader first."""
-        self.runtime.close()
+        sent reaches every reader first (managed: only once configured)."""
+        if self.runtime is not None:
+            self.runtime.close()
+
+
+class SupervisorNode(SupervisorWiring, Node):
+    """The supervisor, wired and running from construction."""
+
+    def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
+        super().__init__('sm_speed_supervisor', **kwargs)
+        self.wire(ros_io.declare_parameters(self, SPEC))
+        ros_io.watch_parameters(self, SPEC, self.set_live)
 
 
 HELP = ros_io.help_text('sm_speed_supervisor', __doc__.strip().splitlines()[0], TOPICS, SPEC)

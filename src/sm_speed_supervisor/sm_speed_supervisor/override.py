@@ -50,14 +50,15 @@ class SpeedOverride:
         self.s = float(s0)
         self.commanded = float(s0)
         self.paused = False
+        self.held = False        # a managed node that is not active: s goes to 0 and stays
         self.pending = []        # [(stamp_ns, value)], sorted: stamped commands for later pairs
         self.applied = 0         # commands taken into force
         self.late = 0            # stamped commands whose stamp had already been answered on arrival
 
     @property
     def target(self):
-        """What ``s`` moves toward: 0 while paused, else the commanded value."""
-        return 0.0 if self.paused else self.commanded
+        """What ``s`` moves toward: 0 while paused or held, else the commanded value."""
+        return 0.0 if self.paused or self.held else self.commanded
 
     def command(self, value, stamp_ns=None, answered_stamp_ns=None):
         """An accepted override value; ``stamp_ns``: from the answer to the first pair stamped at or after it.

@@ -175,6 +175,15 @@ class Supervision:
         self.log.info(f'{"paused" if paused else "resumed"}: the speed override ramps to {self.override.target:.4g}')
         return f'speed override ramps to {self.override.target:.4g}'
 
+    def set_active(self, active, at_once=False):
+        """The managed node's activation: inactive, s ramps to 0 at max_deceleration (``at_once``: is 0) and
+        holds it; active, f_SM starts from 0 (eq. 22) and s rises to the commanded value."""
+        if active:
+            self.core.reset(0.0)
+        elif at_once:
+            self.override.s = 0.0
+        self.override.held = not active
+
     def with_override(self, lambda_dot):
         """``lambda_dot = f_SM * lambda_dot_d * s``: s takes this answer's step toward its target."""
         scale = self.core.sample_time / self.core.lambda_dot_d
