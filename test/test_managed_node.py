@@ -145,3 +145,25 @@ def test_configure_with_a_bad_parameter_fails_and_stays_unconfigured(tmp_path):
         probe.close()
         group.stop_all(timeout=5.0)
         group.cleanup_shm()
+
+
+def test_supervisor_launch_file_starts_the_managed_node(tmp_path):
+    """supervisor.launch.yaml executable:=sm_speed_supervisor_managed: unconfigured until driven; shutdown ends
+    the launch with exit code 0."""
+    group = ProcessGroup(str(tmp_path / 'group'), graph_environment(DOMAIN))
+    probe = Probe(DOMAIN, name='lifecycle_client')
+    try:
+        launcher = group.start('sm_launch', [sys.executable, '-m', 'sm_launch.cli', 'sm_speed_supervisor',
+                                             'supervisor.launch.yaml', 'executable:=sm_speed_supervisor_managed',
+                                             '--log-dir', str(tmp_path / 'logs')])
+        m = Managed(probe)
+        assert m.state() == State.PRIMARY_STATE_UNCONFIGURED and m.path_speed_publishers() == 0
+        assert m.transition(Transition.TRANSITION_CONFIGURE) and m.transition(Transition.TRANSITION_ACTIVATE)
+        assert_rises_from_zero(m.pairs(20))
+        assert m.transition(Transition.TRANSITION_ACTIVE_SHUTDOWN)
+        probe.wait_until(lambda: launcher.poll() is not None, what='the launch to end after shutdown')
+        assert launcher.returncode == 0, group.log_tail('sm_launch', 40)
+    finally:
+        probe.close()
+        group.stop_all(timeout=5.0)
+        group.cleanup_shm()

@@ -6,7 +6,14 @@
 #   ros2 launch sm_speed_supervisor supervisor.launch.yaml namespace:=/arm params_file:=my.yaml ...
 #
 # Key the params file "/**/sm_speed_supervisor:" so that it matches the node in any namespace.
+# executable:=sm_speed_supervisor_managed starts the lifecycle variant (unconfigured until a manager
+# configures and activates it through ~/change_state; docs/override.md#the-managed-node).
 launch:
+- arg:
+    name: executable
+    default: sm_speed_supervisor
+    choice: [{value: sm_speed_supervisor}, {value: sm_speed_supervisor_managed}]
+    description: "sm_speed_supervisor, or sm_speed_supervisor_managed: the managed (lifecycle) node"
 - arg:
     name: namespace
     default: ''
@@ -34,7 +41,7 @@ launch:
 
 - node:
     pkg: sm_speed_supervisor
-    exec: sm_speed_supervisor
+    exec: $(var executable)
     name: sm_speed_supervisor
     namespace: $(var namespace)
     output: screen

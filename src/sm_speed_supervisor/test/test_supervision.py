@@ -291,3 +291,23 @@ def test_pause_ramps_the_path_speed_to_zero_and_resume_brings_it_back():
     for k in range(300, 3000):
         pair(runtime, k)
     assert out.speeds[-1][0] == pytest.approx(2.0, rel=1e-6) and runtime.status()[1] != 'paused'
+
+
+def test_inactive_answers_zero_activate_rises_from_zero_deactivate_ramps_down_and_holds():
+    runtime, out, _, _ = make()
+    runtime.set_active(False, at_once=True)
+    for k in range(10):
+        pair(runtime, k)
+    assert [v for v, _ in out.speeds] == [0.0] * 10
+    runtime.set_active(True)
+    for k in range(10, 400):
+        pair(runtime, k)
+    rising = [v for v, _ in out.speeds[10:]]
+    assert 0.0 < rising[0] and all(b > a for a, b in zip(rising, rising[1:]))
+    runtime.set_active(False)
+    for k in range(400, 450):
+        pair(runtime, k)
+    falling = [v for v, _ in out.speeds[399:]]
+    down = runtime.max_deceleration() * TS
+    assert min(b - a for a, b in zip(falling, falling[1:])) >= -down - 1e-12
+    assert falling[-1] == 0.0 and falling.index(0.0) < 30
