@@ -41,7 +41,13 @@ ROSDEP_KEYS = {
     'rosgraph_msgs': 'rosgraph_msgs',
     'sensor_msgs': 'sensor_msgs',
     'std_msgs': 'std_msgs',
+    'std_srvs': 'std_srvs',
+    'control_msgs': 'control_msgs',
     **{pkg: pkg for pkg in PACKAGES},
+}
+#: rosdep key -> why a module may use it without declaring it: used only where it is installed.
+OPTIONAL_EXEC_DEPENDS = {
+    'control_msgs': "sm_speed_supervisor's override_type: control_msgs/msg/SpeedScalingFactor (docs/override.md)",
 }
 #: Import name -> pip name, for imports that have no rosdep key (listed in docs/packaging.md).
 NO_ROSDEP_KEY = {
@@ -146,7 +152,7 @@ def test_runtime_imports_are_exec_depends_and_every_exec_depend_is_used(package)
     name, manifest = package
     used = keys_of(name, used_names(runtime_modules(name)))
     declared = {d.name for d in manifest.exec_depends}
-    missing = {key: where for key, where in used.items() if key not in declared}
+    missing = {key: where for key, where in used.items() if key not in declared | set(OPTIONAL_EXEC_DEPENDS)}
     assert not missing, '\n'.join(
         f'{name}: {where[0]} uses {key!r}, which package.xml does not declare: add '
         f'<exec_depend>{key}</exec_depend>' for key, where in sorted(missing.items()))

@@ -13,7 +13,6 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
-  <exec_depend>lifecycle_msgs</exec_depend>
   <exec_depend>joint_state_cdr</exec_depend>
   <exec_depend>sm_runtime</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
