@@ -1,5 +1,7 @@
-"""``sm_speed_supervisor_managed``: the supervisor as a managed (lifecycle) node, driven through the standard
-lifecycle services (``~/change_state``, ``~/get_state``, lifecycle_msgs; docs/override.md#the-managed-node).
+"""``sm_speed_supervisor_managed``: the sliding-mode speed supervisor as a managed (lifecycle) node.
+
+Driven through the standard lifecycle services (``~/change_state``, ``~/get_state``, lifecycle_msgs;
+docs/override.md#the-managed-node):
 
 * unconfigured: parameters declared, nothing else; no publisher, no subscription.
 * configure: the parameters are checked (a bad value: the transition fails, the node stays

@@ -12,9 +12,8 @@ gives the same numbers every time.
 """
 
 import bisect
-import math
 
-from .validation import Rejection
+from .validation import check_scalar
 
 #: ``speed_override_stamped``'s one joint (its position is s).
 STAMPED_NAME = 'speed_override'
@@ -22,15 +21,7 @@ STAMPED_NAME = 'speed_override'
 
 def check_override(value):
     """``None`` if ``value`` is a valid override (finite, in [0, 1]), else a :class:`Rejection`."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        return Rejection('non_finite', f'speed override {value!r} is not a number')
-    if not math.isfinite(value):
-        return Rejection('non_finite', f'speed override {value}')
-    if not 0.0 <= value <= 1.0:
-        return Rejection('magnitude', f'speed override {value:.6g} is outside [0, 1]')
-    return None
+    return check_scalar(value, name='speed override', low=0.0, high=1.0)
 
 
 def override_step(s, target, down_step, up_step):

@@ -73,6 +73,19 @@ def check_vector(values, names=(), stamp_ns=None, *, field='velocity', expected_
     return None
 
 
+def check_scalar(value, *, name='value', low=-math.inf, high=math.inf):
+    """Check one Float64-like input: finite and within ``[low, high]``; ``None`` or a :class:`Rejection`."""
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        return Rejection('non_finite', f'{name} = {value!r} is not a number')
+    if not math.isfinite(value):
+        return Rejection('non_finite', f'{name} = {value}')
+    if not low <= value <= high:
+        return Rejection('magnitude', f'{name} = {value:.6g} is outside [{low:.6g}, {high:.6g}]')
+    return None
+
+
 def check_positive(name, value, *, strict=True, upper=None):
     """Parameter check: finite and > 0 (``>= 0`` unless ``strict``), optionally ``< upper``; raises ValueError."""
     ok = isinstance(value, numbers.Real) and not isinstance(value, bool) and math.isfinite(value)
