@@ -15,6 +15,9 @@ nothing; a new consumer (a subscriber that also publishes ``joint_speed_desired`
 e.g. after this node restarted) holds the path speed at 0 for ``consumer_settle_time``, then f_SM
 ramps from 0 (its side of the match may lag).
 
+The operator's speed override ``s`` (``speed_override``, ``speed_override_stamped``, service ``~/pause``) scales
+every answer, ``lambda_dot = f_SM * lambda_dot_d * s``, ``s`` ramped (``override.py``, docs/override.md).
+
 Real time, the median period of the pair stamps is compared with ``sample_time``: beyond 25 % the
 node logs both values once and reports WARN ``sample_time mismatch`` in /diagnostics.
 
