@@ -36,7 +36,7 @@ EXECUTABLES = {pkg: console_scripts(pkg) for pkg in PACKAGES}
 
 def test_every_executable_is_known():
     assert sorted(exe for exes in EXECUTABLES.values() for exe in exes) == sorted([
-        'puma_sim', 'kinematic_controller', 'sm_speed_supervisor',
+        'puma_sim', 'kinematic_controller', 'sm_speed_supervisor', 'sm_speed_supervisor_managed',
         'sm_paper', 'sm_record', 'sm_replay', 'sm_bag_recover', 'sm_info', 'sm_analyze', 'sm_view',
         'sm_launch'])
 
