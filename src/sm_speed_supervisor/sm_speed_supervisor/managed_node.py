@@ -9,7 +9,7 @@ docs/override.md#the-managed-node):
   with ``path_speed`` 0.
 * activate: pairs answered as by ``sm_speed_supervisor``; the path speed rises from 0 (f_SM from 0
   through eq. (22), the override factor s from 0 at ``override_acceleration``).
-* deactivate: the path speed ramps to 0 at ``max_deceleration`` (s to 0, one step per answer), then
+* deactivate: the path speed ramps to 0 at ``max_deceleration`` (s to 0, one step per pair), then
   holds 0; pairs are still answered.
 * cleanup: back to unconfigured (everything created at configure destroyed); shutdown: the process exits 0.
 """

@@ -205,7 +205,7 @@ class RealtimeTimer(Realtime):
         elif self.pairs == 0:
             self.core.reset(0.0)  # nothing has come yet: the path waits
         self.consumer_hold()
-        self.publish_path_speed(self.checked(self.core.lambda_dot))
+        self.publish_path_speed(self.checked(self.core.lambda_dot), new_sample=True)
 
 
 def runtime_class(mode, realtime_trigger):

@@ -1,6 +1,7 @@
 """The operator's speed override ``s`` (no rclpy): ``lambda_dot = f_SM * lambda_dot_d * s`` (docs/override.md).
 
-``s`` moves toward the operator's value (or 0 while paused) by at most one bounded step per answer:
+``s`` moves toward the operator's value (or 0 while paused) by at most one bounded step per sample (a
+pair answered; real time with the timer trigger, a tick):
 down at ``max_deceleration``, up at ``override_acceleration`` (both path units/s^2, so the step of
 ``s`` is that times Ts / lambda_dot_d); it never jumps. The sliding mode (eqs. 17-22) keeps
 regulating f_SM under it: the controller sees the product.
@@ -55,10 +56,10 @@ class SpeedOverride:
         """An accepted override value; ``stamp_ns``: from the answer to the first pair stamped at or after it.
 
         ``answered_stamp_ns``: the stamp of the last pair answered; a stamped command at or before it is late
-        (counted) and takes effect at the next answer, like an unstamped one.
+        (counted) and takes effect at the next sample, like an unstamped one.
         """
         if stamp_ns is None or stamp_ns <= 0:
-            self.pending.append((-1, float(value)))  # before every stamp: at the next answer
+            self.pending.append((-1, float(value)))  # before every stamp: at the next sample
             self.pending.sort(key=lambda item: item[0])
             return
         if answered_stamp_ns is not None and stamp_ns <= answered_stamp_ns:

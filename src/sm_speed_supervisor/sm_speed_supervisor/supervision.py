@@ -152,7 +152,7 @@ class Supervision:
 
     # the operator's override ---------------------------------------------------------------------
     def on_override(self, value):
-        """A ``speed_override`` value: in force from the next answer, or rejected (counted)."""
+        """A ``speed_override`` value: in force from the next sample (pair answered, tick), or rejected (counted)."""
         rejection = check_override(value)
         if rejection is not None:
             self.monitor.reject(OVERRIDE_TOPIC, rejection)
@@ -184,8 +184,11 @@ class Supervision:
             self.override.s = 0.0
         self.override.held = not active
 
-    def with_override(self, lambda_dot):
-        """``lambda_dot = f_SM * lambda_dot_d * s``: s takes this answer's step toward its target."""
+    def with_override(self, lambda_dot, new_sample):
+        """``lambda_dot = f_SM * lambda_dot_d * s``; ``new_sample`` (a pair answered, a timer tick): s first takes
+        its step toward its target. The stale and shutdown ramps hold s (they ramp f_SM)."""
+        if not new_sample:
+            return lambda_dot * self.override.s
         scale = self.core.sample_time / self.core.lambda_dot_d
         s = self.override.step(self.answer_stamp_ns, self.max_deceleration() * scale,
                                self.override_acceleration() * scale)
@@ -244,7 +247,7 @@ class Supervision:
         self.window_pairs += 1
         self.sliding_pairs += u == 0.0
         if self.event_driven:
-            lambda_dot = self.publish_path_speed(lambda_dot)
+            lambda_dot = self.publish_path_speed(lambda_dot, new_sample=True)
         else:
             lambda_dot *= self.override.s  # the s in force (the tick takes the next step)
         if (self.pairs - 1) % self.state_decimation:
@@ -261,9 +264,9 @@ class Supervision:
         """True (and f_SM = 0) while a consumer that just matched may not receive yet."""
         return False
 
-    def publish_path_speed(self, lambda_dot):
+    def publish_path_speed(self, lambda_dot, new_sample=False):
         """Publish ``lambda_dot`` (f_SM * lambda_dot_d) scaled by the override; returns the value sent."""
-        lambda_dot = self.with_override(lambda_dot)
+        lambda_dot = self.with_override(lambda_dot, new_sample)
         self.out.path_speed(lambda_dot, self.answer_stamp_ns, self.stamped_first)
         return lambda_dot
 
