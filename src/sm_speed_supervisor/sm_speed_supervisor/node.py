@@ -15,6 +15,9 @@ nothing; a new consumer (a subscriber that also publishes ``joint_speed_desired`
 e.g. after this node restarted) holds the path speed at 0 for ``consumer_settle_time``, then f_SM
 ramps from 0 (its side of the match may lag).
 
+The operator's speed override ``s`` (``speed_override``, ``speed_override_stamped``, service ``~/pause``) scales
+every answer, ``lambda_dot = f_SM * lambda_dot_d * s``, ``s`` ramped (``override.py``, docs/override.md).
+
 Real time, the median period of the pair stamps is compared with ``sample_time``: beyond 25 % the
 node logs both values once and reports WARN ``sample_time mismatch`` in /diagnostics.
 
@@ -33,6 +36,7 @@ an ERROR in /diagnostics; real time decodes at most ``pairing.INPUT_BUDGET`` inp
 spins the wait-set executor (due timers first), so a flood costs freshness, never the schedule.
 """
 
+import importlib
 import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -41,10 +45,11 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from std_srvs.srv import SetBool
 
 from sm_runtime import ros_io, stream_io
 from .pairing import INPUTS
-from .parameters import SPEC, TOPICS
+from .parameters import OVERRIDE_TYPES, SPEC, TOPICS
 from sm_runtime.start_gate import parse_barrier
 from .modes import runtime_class
 
@@ -59,19 +64,20 @@ SOURCE_CHECK_PERIOD = 0.05
 STAMPED_NAMES = ('lambda',)
 
 
-class SupervisorNode(Node, ros_io.NodeLifecycle):
-    """Declares the parameters, creates the publishers, subscriptions and timers; ``self.runtime`` (the mode's
-    ``modes`` class) decides what each event does and answers through the methods below."""
+class SupervisorWiring:
+    """What both variants of the node (plain and managed) create: :meth:`wire` builds the publishers,
+    subscriptions, service and timers; ``self.runtime`` (the mode's ``modes`` class) decides what each
+    event does and answers through the methods below."""
 
-    def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
-        super().__init__('sm_speed_supervisor', **kwargs)
-        p = ros_io.declare_parameters(self, SPEC)
+    runtime = None
+
+    def wire(self, p):
+        """Create everything from the checked parameters ``p``."""
         self.steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.system = Clock(clock_type=ClockType.SYSTEM_TIME)
         self.mode = p['mode']
         self.runtime = runtime_class(p['mode'], p['realtime_trigger'])(
             p, self, self.get_logger(), lambda: self.steady.now().nanoseconds)
-        ros_io.watch_parameters(self, SPEC, self.runtime.set_live)
         self.timers_first = self.runtime.budgeted  # ros_io.spin: the wait-set executor
 
         qos = ros_io.writer_qos(p['mode'])
@@ -86,6 +92,7 @@ class SupervisorNode(Node, ros_io.NodeLifecycle):
         input_qos = ros_io.NEWEST_QOS if self.runtime.budgeted else ros_io.STREAM_QOS
         self.decoders = [stream_io.JointStateDecoder() for _ in INPUTS]  # one per stream: each caches its names
         self.input_subs = [self.input_subscription(topic, i, input_qos) for i, topic in enumerate(INPUTS)]
+        self.override_inputs(p['override_type'])
         # Lock-step: the first answer waits until the controller (the node that publishes our first input)
         # subscribes to path_speed and every listed subscriber is matched (docs/startup.md). The pair came
         # from it, so its reader exists; none after CONTROLLER_WAIT_S: inputs and answers are split between
@@ -143,11 +150,32 @@ class SupervisorNode(Node, ros_io.NodeLifecycle):
         """:param msg: joint_state_cdr.JointStateData (``stream_io.from_message`` of a JointState message)"""
         self.runtime.on_input(msg, index)
 
+    def override_inputs(self, type_name):
+        """The operator's ``speed_override`` (of ``type_name``), ``speed_override_stamped`` and ``~/pause``."""
+        package, _, name = type_name.split('/')
+        field = OVERRIDE_TYPES[type_name]
+        msg_type = getattr(importlib.import_module(f'{package}.msg'), name)  # control_msgs: optional
+        self.create_subscription(msg_type, 'speed_override', lambda m: self.runtime.on_override(getattr(m, field)),
+                                 ros_io.STREAM_QOS)
+        self.create_subscription(JointState, 'speed_override_stamped',
+                                 lambda m: self.runtime.on_override_stamped(stream_io.from_message(m)),
+                                 ros_io.STREAM_QOS)
+        self.create_service(SetBool, '~/pause', self.on_pause)
+
+    def on_pause(self, request, response):
+        response.message = self.runtime.set_paused(request.data)
+        response.success = True
+        return response
+
     def count_sources(self):
         """The publishers of each input, from the graph cache (the runtime reacts to more than one)."""
         subs = dict(zip(INPUTS, self.input_subs))
         self.runtime.set_publishers({t: self.count_publishers(s.topic_name) for t, s in subs.items()},
                                     {t: s.topic_name for t, s in subs.items()})
+
+    def set_live(self, values):
+        if self.runtime is not None:  # (managed: not before configure)
+            self.runtime.set_live(values)
 
     # supervision.Outputs -----------------------------------------------------------------------
     def publish(self, pub, msg):
@@ -206,8 +234,18 @@ class SupervisorNode(Node, ros_io.NodeLifecycle):
 
     def close(self):
         """Shutdown (run_node): real time, the path speed ramps to 0 before the node goes; lock-step, what was
-        sent reaches every reader first."""
-        self.runtime.close()
+        sent reaches every reader first (managed: only once configured)."""
+        if self.runtime is not None:
+            self.runtime.close()
+
+
+class SupervisorNode(SupervisorWiring, Node, ros_io.NodeLifecycle):
+    """The supervisor, wired and running from construction."""
+
+    def __init__(self, **kwargs):  # kwargs go to rclpy's Node (context, parameter_overrides, ...)
+        super().__init__('sm_speed_supervisor', **kwargs)
+        self.wire(ros_io.declare_parameters(self, SPEC))
+        ros_io.watch_parameters(self, SPEC, self.set_live)
 
 
 HELP = ros_io.help_text('sm_speed_supervisor', __doc__.strip().splitlines()[0], TOPICS, SPEC)
