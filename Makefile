@@ -8,9 +8,11 @@ demo:
 test:
 	./tools/run python -m pytest -q
 
-# Units, in-process ROS and single-node tests: no whole-graph run, nothing slow (docs/testing.md).
+# While working: every package's unit tests and the workspace's static checks (docs/testing.md).
+QUICK_CHECKS = test/test_architecture.py test/test_package_metadata.py test/test_docs_paths.py \
+	test/test_configs.py test/test_node_parameters.py test/test_domain_claims.py
 test-quick:
-	./tools/run python -m pytest -q -m "not graph and not slow and not load"
+	./tools/run python -m pytest -q -m "not graph and not slow and not load" src $(QUICK_CHECKS)
 
 # Not part of make test: lock-step determinism under a CPU quota and with processes stopped (docs/testing.md).
 test-load:

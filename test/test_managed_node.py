@@ -2,7 +2,6 @@
 lifecycle_msgs' ChangeState and GetState, with the path speed checked after each; an invalid transition fails
 and changes nothing."""
 
-import os
 import sys
 
 import pytest
@@ -10,15 +9,12 @@ from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from std_msgs.msg import Float64
 
-from sm_launch import domains
 from sm_launch.process import ProcessGroup, graph_environment
 from sm_runtime import ros_io
 from sm_runtime.liveness import DEFAULT_STOP_SAMPLES
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from probe import Probe  # noqa: E402 (test/probe.py, shared with the other whole-graph tests)
+from support.probe import Probe
 
-DOMAIN = domains.claim()
 NAMES = ['a', 'b']
 NODE = 'sm_speed_supervisor'
 TS, A_F, LAMBDA_DOT_D = 0.001, 20.0, 2.0
@@ -67,9 +63,9 @@ class Managed:
 
 
 @pytest.fixture
-def managed(tmp_path):
-    group = ProcessGroup(str(tmp_path / 'logs'), graph_environment(DOMAIN))
-    probe = Probe(DOMAIN, name='lifecycle_client')
+def managed(tmp_path, ros_domain):
+    group = ProcessGroup(str(tmp_path / 'logs'), graph_environment(ros_domain))
+    probe = Probe(ros_domain, name='lifecycle_client')
     group.start(NODE, [sys.executable, '-m', 'sm_speed_supervisor.managed_node', '--ros-args',
                        '-p', f'sample_time:={TS}', '-p', f'a_f:={A_F}', '-p', f'lambda_dot_d:={LAMBDA_DOT_D}'])
     yield group, Managed(probe)
@@ -131,9 +127,9 @@ def test_every_transition_from_another_process_with_the_path_speed_after_each(ma
     assert group.procs[NODE].returncode == 0
 
 
-def test_configure_with_a_bad_parameter_fails_and_stays_unconfigured(tmp_path):
-    group = ProcessGroup(str(tmp_path / 'logs'), graph_environment(DOMAIN))
-    probe = Probe(DOMAIN, name='lifecycle_client')
+def test_configure_with_a_bad_parameter_fails_and_stays_unconfigured(tmp_path, ros_domain):
+    group = ProcessGroup(str(tmp_path / 'logs'), graph_environment(ros_domain))
+    probe = Probe(ros_domain, name='lifecycle_client')
     try:
         # a_f * sample_time >= 1: refused by the spec's rule across parameters, at configure
         group.start(NODE, [sys.executable, '-m', 'sm_speed_supervisor.managed_node', '--ros-args',
@@ -147,11 +143,11 @@ def test_configure_with_a_bad_parameter_fails_and_stays_unconfigured(tmp_path):
         group.cleanup_shm()
 
 
-def test_supervisor_launch_file_starts_the_managed_node(tmp_path):
+def test_supervisor_launch_file_starts_the_managed_node(tmp_path, ros_domain):
     """supervisor.launch.yaml executable:=sm_speed_supervisor_managed: unconfigured until driven; shutdown ends
     the launch with exit code 0."""
-    group = ProcessGroup(str(tmp_path / 'group'), graph_environment(DOMAIN))
-    probe = Probe(DOMAIN, name='lifecycle_client')
+    group = ProcessGroup(str(tmp_path / 'group'), graph_environment(ros_domain))
+    probe = Probe(ros_domain, name='lifecycle_client')
     try:
         launcher = group.start('sm_launch', [sys.executable, '-m', 'sm_launch.cli', 'sm_speed_supervisor',
                                              'supervisor.launch.yaml', 'executable:=sm_speed_supervisor_managed',

@@ -1,4 +1,4 @@
-"""The operator's speed override and ~/pause through the real graph, stepped by a separate process (override_driver.py).
+"""The operator's speed override and ~/pause through the real graph, stepped by a separate process (support/override_driver.py).
 
 The schedule 1 -> 0.3 -> 0 -> 1 runs in lock-step (stamped by sample: two runs give the same numbers to
 1e-9, each step in force at exactly its sample) and in real time (plus a pause and a resume): the path
@@ -10,7 +10,6 @@ is not compared there).
 
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -22,15 +21,13 @@ from bringup_scripts.experiments.batch import run_batch
 from bringup_scripts.experiments.graph import RealtimeOptions, run_graph
 from bringup_scripts.experiments.scenarios import paper_case
 from bringup_scripts.experiments.trace import FIELDS
-from sm_launch import domains
 from sm_launch.process import graph_environment
 from sm_runtime.liveness import resolve_max_deceleration
 from sm_speed_supervisor.supervision import DEFAULT_OVERRIDE_RISE_S
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.graph]
 
-DOMAIN_BASE = domains.claim()
-DRIVER = Path(__file__).with_name('override_driver.py')
+DRIVER = Path(__file__).parent / 'support' / 'override_driver.py'
 #: (sample k, s): in force from the answer to pair k, i.e. from trace row k + 1.
 SCHEDULE = [(1000, 0.3), (2000, 0.0), (3000, 1.0)]
 #: Real time: by answers; the pause while s = 0.3.
@@ -39,16 +36,16 @@ REALTIME_SCHEDULE = [(1000, 0.3), (1600, 'pause'), (1900, 'resume'), (2300, 0.0)
 DRIVER_EXIT_S = 60.0
 
 
-def run_with_driver(config, out, steps, mode='lockstep', realtime=None):
+def run_with_driver(config, out, steps, domain, mode='lockstep', realtime=None):
     report = out / 'driver.json'
     args = [sys.executable, str(DRIVER), '--sample-time', str(config.sample_time), '--lambda-dot-d',
             str(config.lambda_dot), '--report', str(report)] + [f'--step={k}:{a}' for k, a in steps]
     if mode == 'lockstep':
         args.append('--stamped')
     with open(out / 'driver.log', 'w') as log:
-        driver = subprocess.Popen(args, env=graph_environment(DOMAIN_BASE), stdout=log, stderr=subprocess.STDOUT)
+        driver = subprocess.Popen(args, env=graph_environment(domain), stdout=log, stderr=subprocess.STDOUT)
         try:
-            trace, extra = run_graph(config, str(out), mode=mode, domain_id=DOMAIN_BASE, realtime=realtime)
+            trace, extra = run_graph(config, str(out), mode=mode, domain_id=domain, realtime=realtime)
             driver.wait(timeout=DRIVER_EXIT_S)
         finally:
             if driver.poll() is None:
@@ -99,11 +96,11 @@ def config():
 
 
 @pytest.fixture(scope='module')
-def lockstep_runs(tmp_path_factory, config):
+def lockstep_runs(tmp_path_factory, config, module_ros_domain):
     runs = []
     for name in ('first', 'second'):
         out = tmp_path_factory.mktemp(f'override-{name}')
-        runs.append(run_with_driver(config, out, SCHEDULE))
+        runs.append(run_with_driver(config, out, SCHEDULE, module_ros_domain))
     return runs
 
 
@@ -159,9 +156,9 @@ def test_lockstep_path_error_within_1_1_of_the_run_without_override(lockstep_run
 
 
 @pytest.fixture(scope='module')
-def realtime_runs(tmp_path_factory, config):
+def realtime_runs(tmp_path_factory, config, module_ros_domain):
     out = tmp_path_factory.mktemp('realtime-override')
-    return run_with_driver(config, out, REALTIME_SCHEDULE, mode='realtime', realtime=RealtimeOptions())
+    return run_with_driver(config, out, REALTIME_SCHEDULE, module_ros_domain, mode='realtime', realtime=RealtimeOptions())
 
 
 def supervisor_states(bag):
