@@ -199,6 +199,13 @@ def test_realtime_override_and_pause_follow_the_schedule_within_the_bounds(realt
         commanded = commanded if action == 'resume' else action
         bound = f_sm * config.lambda_dot * commanded
         at = np.flatnonzero(window & np.isclose(lambda_dot, bound, rtol=0, atol=1e-9))
+        if not at.size and following[1] is None:
+            # The run ended while s still ramped toward the last command (real time: how many answers came
+            # after it is the machine's speed): then s only moved toward it, within the bound.
+            last = np.flatnonzero(window & np.isfinite(s))
+            assert last.size and np.all(np.diff(s[last]) * np.sign(commanded - s[last][:-1]) >= -1e-9), action
+            assert np.all(lambda_dot[last] <= f_sm[last] * config.lambda_dot * commanded + 1e-9), action
+            continue
         assert at.size, f'{action} sent after the pair stamped {sent_at} ns was never in force'
         after = slice(at[0], np.flatnonzero(window)[-1] + 1)
         assert np.all(lambda_dot[after] <= bound[after] + 1e-9), action
