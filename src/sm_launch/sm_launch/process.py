@@ -264,7 +264,10 @@ class ProcessGroup:
             stalled = watchdog.stalled(time.monotonic()) if watchdog is not None else None
             if stalled:
                 raise LaunchError(f'{stalled} while waiting for {name}; its output ends with:\n{self.log_tail(name)}')
-            time.sleep(0.05)
+            try:
+                proc.wait(timeout=0.05)  # returns when it exits; the timeout only paces the other checks
+            except subprocess.TimeoutExpired:
+                pass
         raise LaunchError(f'{name} did not finish within {timeout:.0f} s; its output ends with:\n{self.log_tail(name)}')
 
     def stop(self, name, timeout=5.0):

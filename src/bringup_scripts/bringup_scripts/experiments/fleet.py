@@ -17,6 +17,7 @@ import argparse
 import json
 import os
 import shutil
+import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -143,7 +144,11 @@ def supervise_fleet(group, robots, watchdog, while_running=None, poll=0.05):
             if stall:
                 held = stopped_processes(group)
                 raise LaunchError(stall + (f'; stopped by a signal: {", ".join(held)}' if held else ''))
-            time.sleep(poll)
+            if pending:  # returns when the first pending controller exits; poll only paces the other checks
+                try:
+                    group.procs[pending[0].label('kinematic_controller')].wait(timeout=poll)
+                except subprocess.TimeoutExpired:
+                    pass
     except LaunchError as exc:
         group.stop_all(list(group.procs)[::-1], timeout=3.0)
         raise LaunchError(f'fleet aborted: {exc}\nlogs in {group.log_dir}') from None
