@@ -3,7 +3,7 @@
 <package format="3">
   <name>sm_ros_common</name>
   <version>0.1.0</version>
-  <description>Robot-side helpers of the workspace's simulator and controller (markers of the arm and the path, scalar input checks); the supervisor does not use them.</description>
+  <description>Robot-side helpers of the workspace's simulator and controller (markers of the arm and the path, an own-schedule spin); the supervisor does not use them.</description>
   <maintainer email="dev@sm-speed-supervisor.invalid">sm-speed-supervisor developers</maintainer>
   <license>Apache-2.0</license>
 
@@ -12,9 +12,6 @@
   <exec_depend>sm_runtime</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
-
-  <test_depend>python3-hypothesis</test_depend>
-  <test_depend>python3-pytest</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='sm-speed-supervisor developers',
     maintainer_email='dev@sm-speed-supervisor.invalid',
-    description="Robot-side helpers of the workspace's simulator and controller (markers of the arm and the path, scalar input checks); the supervisor does not use them.",
+    description="Robot-side helpers of the workspace's simulator and controller (markers of the arm and the path, an own-schedule spin); the supervisor does not use them.",
     license='Apache-2.0',
     entry_points={
         'console_scripts': [],

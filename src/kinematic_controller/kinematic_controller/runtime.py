@@ -18,7 +18,7 @@ or the answers' lag) -> lambda_dot ramps to 0 at ``max_deceleration`` (``PathSpe
 import numpy as np
 
 from puma_description import kinematics
-from sm_ros_common import checks
+from sm_runtime.validation import check_scalar
 from sm_runtime import validation
 from sm_runtime.liveness import seconds_to_ns
 
@@ -113,7 +113,7 @@ class Control:
 
     def on_path_speed(self, value):
         """:param value: lambda_dot, 1/s (path_speed)"""
-        rejection = checks.check_scalar(value, name='lambda_dot', low=0.0, high=self.live['path_speed_limit'])
+        rejection = check_scalar(value, name='lambda_dot', low=0.0, high=self.live['path_speed_limit'])
         if rejection is not None:
             self.monitor.reject('path_speed', rejection)
             value = 0.0  # keep the sample count aligned, hold the path
@@ -257,7 +257,7 @@ class Realtime(Control):
         rejection = validation.check_vector(msg.velocity, msg.name, msg.stamp_ns, expected_names=['lambda'],
                                             bound=limit)
         if rejection is None:
-            rejection = checks.check_scalar(msg.velocity[0], name='lambda_dot', low=0.0, high=limit)
+            rejection = check_scalar(msg.velocity[0], name='lambda_dot', low=0.0, high=limit)
         if rejection is not None:
             self.monitor.reject('path_speed_stamped', rejection)
             return

@@ -11,24 +11,25 @@ def _complete_prefix_path():
     complete_prefix_path()
 
 
-def ament_share(package):
-    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+def _lookup(getter, package):
+    from ament_index_python.packages import PackageNotFoundError
     _complete_prefix_path()
     try:
-        return get_package_share_directory(package)
+        return getter(package)
     except PackageNotFoundError:
         raise LookupError(f"package '{package}' not found (AMENT_PREFIX_PATH="
                           f"{os.environ.get('AMENT_PREFIX_PATH', '')!r})") from None
+
+
+def ament_share(package):
+    from ament_index_python.packages import get_package_share_directory
+    return _lookup(get_package_share_directory, package)
 
 
 def ament_prefix(package):
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-    _complete_prefix_path()
-    try:
-        return get_package_prefix(package)
-    except PackageNotFoundError:
-        raise LookupError(f"package '{package}' not found (AMENT_PREFIX_PATH="
-                          f"{os.environ.get('AMENT_PREFIX_PATH', '')!r})") from None
+    from ament_index_python.packages import get_package_prefix
+    return _lookup(get_package_prefix, package)
+
 
 
 def find_launch_file(package, file_name, package_share=None):

@@ -1,11 +1,11 @@
-"""``sm_ros_common.checks``: the controller's path-speed check (pure, fuzzed)."""
+"""``sm_runtime.validation.check_scalar``: the check of one scalar input (the controller's path speed, the speed override; pure, fuzzed)."""
 
 import math
 
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from sm_ros_common.checks import check_scalar
+from sm_runtime.validation import check_scalar
 from sm_runtime.validation import REASONS
 
 floats = st.floats(allow_nan=True, allow_infinity=True, width=64)
